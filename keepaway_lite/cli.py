@@ -1,0 +1,56 @@
+"""The command line: ``python -m keepaway_lite COMMAND ...``.
+
+Each command lives in the module that owns its idea and registers itself with a
+``register(subparsers)`` function that adds a subparser and sets
+``func=callable(args) -> int``. Modules are imported only when the command line is
+built, so the package itself stays light. ``--json`` commands print exactly one
+JSON object on stdout.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+#: Modules that contribute commands, in the order ``--help`` lists them.
+COMMAND_MODULES: tuple[str, ...] = (
+    "keepaway_lite.main_job",
+    "keepaway_lite.navigation_demo",
+    "keepaway_lite.keepaway.commands",
+    "keepaway_lite.experiments",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m keepaway_lite",
+        description="keepaway_lite: Policy Reuse and a pure-Python Keepaway.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:  # a part of the kit not built yet
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as exc:  # bad input: a clear message, not a traceback
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
