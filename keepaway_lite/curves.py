@@ -1,0 +1,165 @@
+"""Learning curves against simulated training time, and the transfer metrics.
+
+A *curve* is one trial's record: for each episode, when it started (simulated
+training hours: the sum of the durations of the episodes before it) and how
+long it lasted (seconds). The paper's figures plot episode duration against
+training time; the transfer metrics (Taylor & Stone's vocabulary) summarise a
+curve:
+
+- jump-start: mean duration of the episodes that start in the first
+  ``jump_hours`` of training;
+- asymptote: mean duration of the episodes that start in the last
+  ``final_hours``;
+- time to threshold: the first training time at which the curve, averaged
+  over bins of ``bin_hours``, reaches ``threshold`` seconds (NaN if never);
+- area under the curve: the integral of the binned curve over training time,
+  in second-hours (divide by the hours for a mean duration).
+
+All functions are pure; a curve is a pair of float arrays.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from keepaway_lite._validate import check_range
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One trial's learning curve: episode start times (hours) and durations (seconds)."""
+
+    start_hours: np.ndarray
+    duration_s: np.ndarray
+
+    def __post_init__(self) -> None:
+        s = np.asarray(self.start_hours, dtype=float)
+        d = np.asarray(self.duration_s, dtype=float)
+        if s.shape != d.shape or s.ndim != 1:
+            raise ValueError(
+                f"start_hours and duration_s must be 1-D of one length, got {s.shape} and {d.shape}"
+            )
+        object.__setattr__(self, "start_hours", s)
+        object.__setattr__(self, "duration_s", d)
+
+    @classmethod
+    def from_durations(cls, duration_s: np.ndarray | list[float]) -> "Curve":
+        """The curve of consecutive episodes of these durations (seconds)."""
+        d = np.asarray(duration_s, dtype=float)
+        start = np.concatenate([[0.0], np.cumsum(d)[:-1]]) / 3600.0 if d.size else d
+        return cls(start, d)
+
+    @property
+    def hours(self) -> float:
+        """Total simulated training time, hours."""
+        if self.duration_s.size == 0:
+            return 0.0
+        return float(self.start_hours[-1] + self.duration_s[-1] / 3600.0)
+
+    def __len__(self) -> int:
+        return int(self.duration_s.size)
+
+
+def write_curve_csv(curve: Curve, path: str | Path) -> None:
+    """Write one row per episode: ``start_hours,duration_s`` (with a header)."""
+    path = Path(path)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["start_hours", "duration_s"])
+        for s, d in zip(curve.start_hours, curve.duration_s):
+            w.writerow([f"{s:.7f}", f"{d:.1f}"])
+
+
+def read_curve_csv(path: str | Path) -> Curve:
+    """Read a curve written by :func:`write_curve_csv`."""
+    path = Path(path)
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.size == 0:
+        return Curve(np.zeros(0), np.zeros(0))
+    if data.shape[1] != 2:
+        raise ValueError(f"{path}: expected 2 columns start_hours,duration_s, got {data.shape[1]}")
+    return Curve(data[:, 0], data[:, 1])
+
+
+def binned(curve: Curve, bin_hours: float, total_hours: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean duration per bin of training time: (bin centres in hours, means; NaN if empty)."""
+    check_range("bin_hours", bin_hours, 0.0, None, low_open=True)
+    n_bins = max(1, int(math.ceil(total_hours / bin_hours - 1e-9)))
+    edges = np.arange(n_bins + 1) * bin_hours
+    idx = np.clip(np.searchsorted(edges, curve.start_hours, side="right") - 1, 0, n_bins - 1)
+    inside = curve.start_hours < n_bins * bin_hours
+    sums = np.bincount(idx[inside], weights=curve.duration_s[inside], minlength=n_bins)
+    counts = np.bincount(idx[inside], minlength=n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        means = np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
+    centres = (edges[:-1] + edges[1:]) / 2.0
+    return centres, means
+
+
+def window_mean(curve: Curve, start_h: float, end_h: float) -> float:
+    """Mean duration (s) of episodes that start in [start_h, end_h) hours (NaN if none)."""
+    m = (curve.start_hours >= start_h) & (curve.start_hours < end_h)
+    return float(curve.duration_s[m].mean()) if m.any() else float("nan")
+
+
+def jump_start(curve: Curve, jump_hours: float = 1.0) -> float:
+    """Mean duration (s) over the first ``jump_hours`` of training."""
+    return window_mean(curve, 0.0, jump_hours)
+
+
+def asymptote(curve: Curve, final_hours: float = 5.0) -> float:
+    """Mean duration (s) over the last ``final_hours`` of training."""
+    end = curve.hours
+    return window_mean(curve, max(0.0, end - final_hours), end + 1.0)
+
+
+def time_to_threshold(curve: Curve, threshold_s: float, bin_hours: float = 1.0) -> float:
+    """First training time (hours, the end of the bin) at which the binned curve reaches the threshold.
+
+    NaN when it never does.
+    """
+    centres, means = binned(curve, bin_hours, curve.hours)
+    hit = np.flatnonzero(np.nan_to_num(means, nan=-np.inf) >= threshold_s)
+    return float(centres[hit[0]] + bin_hours / 2.0) if hit.size else float("nan")
+
+
+def area_under_curve(curve: Curve, bin_hours: float = 1.0) -> float:
+    """Integral of the binned curve over training time, second-hours (empty bins count 0)."""
+    _, means = binned(curve, bin_hours, curve.hours)
+    return float(np.nansum(means) * bin_hours)
+
+
+@dataclass(frozen=True)
+class MetricWindows:
+    """The windows and threshold of the transfer metrics."""
+
+    jump_hours: float = 1.0
+    """Jump-start window: the first this many simulated hours."""
+    final_hours: float = 5.0
+    """Asymptote window: the last this many simulated hours."""
+    bin_hours: float = 1.0
+    """Bin width for the time to threshold and the area under the curve, hours."""
+    threshold_s: float = 10.0
+    """Episode duration a curve must reach for the time to threshold, seconds."""
+
+    def __post_init__(self) -> None:
+        check_range("jump_hours", self.jump_hours, 0.0, None, low_open=True)
+        check_range("final_hours", self.final_hours, 0.0, None, low_open=True)
+        check_range("bin_hours", self.bin_hours, 0.0, None, low_open=True)
+        check_range("threshold_s", self.threshold_s, 0.0, None)
+
+
+def transfer_metrics(curve: Curve, windows: MetricWindows) -> dict[str, float]:
+    """Jump-start, asymptote, time to threshold and AUC of one curve."""
+    return {
+        "jump_start_s": jump_start(curve, windows.jump_hours),
+        "asymptote_s": asymptote(curve, windows.final_hours),
+        "time_to_threshold_h": time_to_threshold(curve, windows.threshold_s, windows.bin_hours),
+        "auc_s_h": area_under_curve(curve, windows.bin_hours),
+        "hours": curve.hours,
+        "episodes": float(len(curve)),
+    }
