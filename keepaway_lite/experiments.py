@@ -515,7 +515,7 @@ def metrics_table(metrics: TMapping[str, Any]) -> str:
     """The metrics as a markdown table (mean [95% CI] across seeds)."""
 
     def cell(d: TMapping[str, float], digits: int = 2) -> str:
-        if not np.isfinite(d["mean"]):
+        if d["mean"] is None or not math.isfinite(d["mean"]):
             return "never" if d.get("n", 0) else "-"
         return f"{d['mean']:.{digits}f} [{d['ci_low']:.{digits}f}, {d['ci_high']:.{digits}f}]"
 
@@ -614,7 +614,7 @@ def reproduce(
     metrics["wall_seconds_this_run"] = time.perf_counter() - t0
     metrics["trial_wall_seconds"] = {k: s.get("wall_seconds") for k, s in summaries.items()}
     write_figures(out, prof, trials, baselines)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1, default=float))
+    (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=1, allow_nan=False))
     (out / "metrics.md").write_text(metrics_table(metrics) + "\n")
     return metrics
 
@@ -641,9 +641,22 @@ def write_figures(out: Path, prof: Profile, trials: Sequence[TrialSpec], baselin
 # --------------------------------------------------------------------------- command line
 
 
+def jsonable(obj: Any) -> Any:
+    """``obj`` with numpy scalars as Python numbers and NaN / infinity as None (strict JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
 def _print_result(result: TMapping[str, Any], as_json: bool, text: str) -> None:
     if as_json:
-        print(json.dumps(result, default=float))
+        print(json.dumps(jsonable(result), allow_nan=False))
     else:
         print(text)
 
@@ -651,7 +664,7 @@ def _print_result(result: TMapping[str, Any], as_json: bool, text: str) -> None:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from keepaway_lite._config import dataclass_from_args
 
-    params = dataclass_from_args(LearnParams, args)
+    params = dataclass_from_args(LearnParams, args, field_size=args.field)
     metrics = reproduce(
         profile=args.profile, seeds=args.seeds, workers=args.workers, out_dir=args.out,
         scheduler=args.scheduler, params=params, baseline_episodes=args.baseline_episodes,
@@ -673,12 +686,57 @@ def _add_reproduce(sub: Any) -> None:
     p.add_argument("--baseline-episodes", type=int, default=300, help="episodes per baseline policy and task")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    add_dataclass_arguments(p, LearnParams)
+    p.add_argument("--field", type=float, default=25.0, help="side of the square play region, m")
+    add_dataclass_arguments(p, LearnParams, skip=("field_size",))
     p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_learn(args: argparse.Namespace) -> int:
+    from keepaway_lite._config import dataclass_from_args
+
+    params = dataclass_from_args(LearnParams, args, field_size=args.field)
+    out = Path(args.out)
+    if out.exists() and any(out.iterdir()) and not args.overwrite:
+        raise ValueError(f"out directory {out} is not empty; pass --overwrite to replace its files")
+    t0 = time.perf_counter()
+    outcome = learn(args.task, args.hours, args.seed, params, library_sources=args.reuse)
+    save_outcome(outcome, out, args.task, args.seed, overwrite=args.overwrite)
+    c = outcome.curve
+    windows = MetricWindows(jump_hours=min(1.0, c.hours), final_hours=min(5.0, c.hours))
+    result = {
+        "task": args.task, "field": args.field, "seed": args.seed, "hours": c.hours, "episodes": len(c),
+        "cycles": outcome.cycles, "turnover_fraction": outcome.turnovers / max(1, len(c)),
+        "reuse": [str(r) for r in args.reuse], "params": asdict(params),
+        "metrics": transfer_metrics(c, windows), "wall_seconds": time.perf_counter() - t0,
+        "out": str(out),
+    }
+    m = result["metrics"]
+    _print_result(result, args.json,
+                  f"{args.task}: {len(c)} episodes, {c.hours:.2f} simulated h; first hour {m['jump_start_s']:.2f} s, "
+                  f"last hours {m['asymptote_s']:.2f} s; curve and policies in {out}/")
+    return 0
+
+
+def _add_learn(sub: Any) -> None:
+    from keepaway_lite._config import add_dataclass_arguments
+
+    p = sub.add_parser("learn", help="train keepers on one task (from scratch, or reusing policies)")
+    p.add_argument("--task", default="3v2", help="NvM: keepers v takers (3v2, 4v3, 5v4)")
+    p.add_argument("--field", type=float, default=25.0, help="side of the square play region, m")
+    p.add_argument("--hours", type=float, default=30.0, help="simulated training hours")
+    p.add_argument("--seed", type=int, default=0, help="seed of every random draw")
+    p.add_argument("--out", required=True, help="directory for curve.csv and keeper<i>.npz/.json")
+    p.add_argument("--reuse", nargs="*", default=[], metavar="DIR",
+                   help="directories of earlier policies (keeper<i>.npz): keeper i reuses its own, mapped by rho")
+    p.add_argument("--overwrite", action="store_true", help="replace files already in --out")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_dataclass_arguments(p, LearnParams, skip=("field_size",))
+    p.set_defaults(func=_cmd_learn)
 
 
 def register(sub: Any) -> None:
     """Add the ``learn`` and ``reproduce`` commands."""
+    _add_learn(sub)
     _add_reproduce(sub)
 
 
