@@ -65,7 +65,7 @@ class LearnParams:
 
     alpha: float = field(default=0.125, metadata={"help": "Sarsa step size, divided by the active tiles"})
     lam: float = field(default=0.5, metadata={"help": "eligibility-trace decay lambda in [0, 1]"})
-    gamma: float = field(default=1.0, metadata={"help": "discount per second of SMDP time"})
+    gamma: float = field(default=1.0, metadata={"help": "discount per decision (the paper: 1)"})
     exploration: str = field(
         default="paper",
         metadata={"help": "'paper': P(greedy) rises from 0 by greedy_step per episode; 'epsilon': fixed epsilon"},

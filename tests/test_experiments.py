@@ -1,0 +1,146 @@
+"""The Table 5 protocol: dependencies, libraries per keeper, resume, Dask, determinism, bad input."""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from keepaway_lite import experiments as ex
+from keepaway_lite.reuse import LearningAgent, PRQAgent
+
+TINY = replace(ex.PROFILES["smoke"], hours=(("3v2", 0.02), ("4v3", 0.02), ("5v4", 0.02)))
+
+
+def test_table5_trials_and_dependencies():
+    trials = ex.table5_trials(TINY, [0, 1])
+    keys = [t.key for t in trials]
+    assert len(keys) == 10 and len(set(keys)) == 10
+    by = {t.key: t for t in trials}
+    assert by["4v3-reuse-s1"].dependencies == ("3v2-scratch-s1",)
+    assert by["5v4-reuse-s0"].dependencies == ("3v2-scratch-s0", "4v3-reuse-s0")
+    assert by["5v4-scratch-s0"].dependencies == ()
+    # every dependency comes earlier in the list
+    for i, t in enumerate(trials):
+        assert all(keys.index(d) < i for d in t.dependencies)
+    with pytest.raises(ValueError, match="arm 'reuse'"):
+        ex.TrialSpec("3v2", "reuse", 0, 1.0)
+
+
+def test_libraries_per_keeper_follow_table5(tmp_path):
+    t32 = ex.learn("3v2", 0.01, 0)
+    ex.save_outcome(t32, tmp_path / "a", "3v2", 0)
+    t43 = ex.learn("4v3", 0.01, 0, library_sources=[tmp_path / "a"])
+    kinds = [type(a) for a in t43.agents]
+    assert kinds == [PRQAgent, PRQAgent, PRQAgent, LearningAgent]
+    assert [len(a.library) for a in t43.agents[:3]] == [1, 1, 1]
+    ex.save_outcome(t43, tmp_path / "b", "4v3", 0)
+    t54 = ex.learn("5v4", 0.01, 0, library_sources=[tmp_path / "a", tmp_path / "b"])
+    sizes = [len(a.library) if isinstance(a, PRQAgent) else 0 for a in t54.agents]
+    assert sizes == [2, 2, 2, 1, 0]
+    # the library policies run in the new domain: rho maps them
+    assert all(p.domain == t54.env.domain for a in t54.agents[:4] for p in a.library)
+
+
+def test_same_seed_same_curve_bit_for_bit():
+    a = ex.learn("3v2", 0.02, 3)
+    b = ex.learn("3v2", 0.02, 3)
+    c = ex.learn("3v2", 0.02, 4)
+    np.testing.assert_array_equal(a.curve.duration_s, b.curve.duration_s)
+    assert not np.array_equal(a.curve.duration_s[:10], c.curve.duration_s[:10])
+
+
+class _FailAfter(cf.Executor):
+    """Runs calls inline; fails every trial after the first ``n`` (an interruption)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut: cf.Future = cf.Future()
+        if self.n <= 0:
+            fut.set_exception(KeyboardInterrupt("interrupted"))
+            return fut
+        self.n -= 1
+        fut.set_result(fn(*args, **kwargs))
+        return fut
+
+
+def test_interrupted_run_resumes_and_matches_an_uninterrupted_one(tmp_path):
+    trials = ex.table5_trials(TINY, [0])
+    with pytest.raises(KeyboardInterrupt):
+        ex.run_trials(trials, tmp_path / "cut", _FailAfter(3), progress=False)
+    done = sorted(p.parent.name for p in (tmp_path / "cut" / "trials").glob("*/done.json"))
+    assert len(done) == 3
+    stamps = {k: (tmp_path / "cut" / "trials" / k / "curve.csv").stat().st_mtime_ns for k in done}
+    calls = []
+
+    class Counting(ex._InlineExecutor):
+        def submit(self, fn, /, *args, **kwargs):
+            calls.append(args[0].key)
+            return super().submit(fn, *args, **kwargs)
+
+    ex.run_trials(trials, tmp_path / "cut", Counting(), progress=False)
+    assert sorted(calls) == sorted(set(t.key for t in trials) - set(done))  # finished ones skipped
+    for k, ns in stamps.items():
+        assert (tmp_path / "cut" / "trials" / k / "curve.csv").stat().st_mtime_ns == ns
+    ex.run_trials(trials, tmp_path / "whole", ex._InlineExecutor(), progress=False)
+    cut = ex.summarise(tmp_path / "cut", TINY, trials)
+    whole = ex.summarise(tmp_path / "whole", TINY, trials)
+    assert json.dumps(cut["trials"], sort_keys=True) == json.dumps(whole["trials"], sort_keys=True)
+
+
+def test_reproduce_writes_figures_metrics_and_strict_json(tmp_path):
+    m = ex.reproduce(TINY, seeds=1, workers=1, out_dir=tmp_path, baseline_episodes=5, progress=False)
+    for task in ex.TASKS:
+        assert (tmp_path / f"figure_{task}.png").stat().st_size > 1000
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert set(doc["arms"]) == {"3v2/scratch", "4v3/scratch", "4v3/reuse", "5v4/scratch", "5v4/reuse"}
+    assert set(doc["baselines"]["4v3"]) == {"random", "pass-k2"}
+    assert "| 4v3 | reuse |" in ex.metrics_table(m)
+
+
+def test_trials_run_on_a_local_dask_cluster_through_the_same_interface(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    trials = [t for t in ex.table5_trials(TINY, [0]) if t.task != "5v4"]
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        with ex.make_executor(scheduler=cluster.scheduler_address) as executor:
+            ex.run_trials(trials, tmp_path / "dask", executor, progress=False)
+    ex.run_trials(trials, tmp_path / "local", ex._InlineExecutor(), progress=False)
+    for t in trials:
+        a = ex.load_curve(tmp_path / "dask", t.key)
+        b = ex.load_curve(tmp_path / "local", t.key)
+        np.testing.assert_array_equal(a.duration_s, b.duration_s)
+
+
+def test_bad_input_is_refused_and_nothing_is_overwritten(tmp_path):
+    with pytest.raises(ValueError, match=r"lam must be in \[0, 1\], got 1.5"):
+        ex.LearnParams(lam=1.5)
+    with pytest.raises(ValueError, match=r"alpha must be in \(0, inf\)"):
+        ex.LearnParams(alpha=0.0)
+    out = ex.learn("3v2", 0.01, 0)
+    ex.save_outcome(out, tmp_path, "3v2", 0)
+    before = (tmp_path / "keeper1.npz").read_bytes()
+    with pytest.raises(FileExistsError):
+        ex.save_outcome(ex.learn("3v2", 0.01, 1), tmp_path, "3v2", 1)
+    assert (tmp_path / "keeper1.npz").read_bytes() == before
+    # a 4v3 library cannot be reused by 3v2 keepers (more keepers in the old task than the new)
+    big = ex.learn("4v3", 0.01, 0)
+    ex.save_outcome(big, tmp_path / "big", "4v3", 0)
+    with pytest.raises(ValueError):
+        ex.learn("3v2", 0.01, 0, library_sources=[tmp_path / "big"])
+
+
+def test_cli_learn_refuses_a_non_empty_directory(tmp_path, capsys):
+    from keepaway_lite.cli import main
+
+    (tmp_path / "x.txt").write_text("keep me")
+    assert main(["learn", "--task", "3v2", "--hours", "0.01", "--out", str(tmp_path)]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert (tmp_path / "x.txt").read_text() == "keep me"
+    assert main(["learn", "--task", "3v2", "--hours", "0.01", "--out", str(tmp_path / "new"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["task"] == "3v2" and doc["episodes"] > 0
