@@ -20,6 +20,12 @@ of the new task with the same name.
 """
 from __future__ import annotations
 
+import math
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
 from keepaway_lite._validate import check_int
 
 
@@ -64,3 +70,65 @@ def tile_widths(n_keepers: int, n_takers: int) -> tuple[float, ...]:
     take = [3.0] * nt if nt > 2 else [2.0] * (nt - 1) + [3.0]
     widths = [2.0] + keep + take + keep + [3.0] * nt + [4.0] * nk + [10.0] * nk
     return tuple(widths)
+
+
+def _angle_at(vx: float, vy: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """Angle A-V-B at vertex V in degrees, in [0, 180] (0 when A or B coincides with V)."""
+    ux, uy = ax - vx, ay - vy
+    wx, wy = bx - vx, by - vy
+    nu = math.hypot(ux, uy)
+    nw = math.hypot(wx, wy)
+    if nu == 0.0 or nw == 0.0:
+        return 0.0
+    c = (ux * wx + uy * wy) / (nu * nw)
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def sorted_by_distance(px: Sequence[float], py: Sequence[float], x: float, y: float,
+                       indices: Sequence[int]) -> list[int]:
+    """``indices`` sorted by distance of (px[i], py[i]) to (x, y); ties to the lower index."""
+    return sorted(indices, key=lambda i: (math.hypot(px[i] - x, py[i] - y), i))
+
+
+def state_from_lists(px: Sequence[float], py: Sequence[float], n_keepers: int, n_takers: int,
+                     holder: int, cx: float = 0.0, cy: float = 0.0) -> tuple[list[float], list[int]]:
+    """The state variables for keeper ``holder`` (K1) from flat position lists.
+
+    ``px, py`` hold the keepers (indices 0..N-1) then the takers (N..N+M-1), m.
+    Returns the variables in :func:`state_variable_names` order and the keepers'
+    physical indices sorted by distance to K1 (``order[0] == holder``; action k
+    passes to ``order[k]``).
+    """
+    hx, hy = px[holder], py[holder]
+    ks = sorted_by_distance(px, py, hx, hy, [i for i in range(n_keepers) if i != holder])
+    ts = sorted_by_distance(px, py, hx, hy, range(n_keepers, n_keepers + n_takers))
+    hyp = math.hypot
+    s = [hyp(hx - cx, hy - cy)]
+    s += [hyp(px[k] - hx, py[k] - hy) for k in ks]
+    s += [hyp(px[t] - hx, py[t] - hy) for t in ts]
+    s += [hyp(px[k] - cx, py[k] - cy) for k in ks]
+    s += [hyp(px[t] - cx, py[t] - cy) for t in ts]
+    s += [min(hyp(px[k] - px[t], py[k] - py[t]) for t in ts) for k in ks]
+    s += [min(_angle_at(hx, hy, px[k], py[k], px[t], py[t]) for t in ts) for k in ks]
+    return s, [holder] + ks
+
+
+def keeper_state(keepers: ArrayLike, takers: ArrayLike, holder: int,
+                 centre: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """The 1 + 4(N-1) + 2M state variables for ball holder ``holder`` (K1).
+
+    ``keepers`` is (N, 2) and ``takers`` (M, 2), positions in metres; ``holder``
+    is a row of ``keepers``; ``centre`` is C (the middle of the play region).
+    Other keepers and the takers are ordered by distance to K1 (ties to the
+    lower row). Distances in metres, angles in degrees in [0, 180].
+    """
+    k = np.asarray(keepers, dtype=float).reshape(-1, 2)
+    t = np.asarray(takers, dtype=float).reshape(-1, 2)
+    n, m = len(k), len(t)
+    check_int("n_keepers", n, 2)
+    check_int("n_takers", m, 1)
+    check_int("holder", holder, 0, n - 1)
+    px = k[:, 0].tolist() + t[:, 0].tolist()
+    py = k[:, 1].tolist() + t[:, 1].tolist()
+    s, _ = state_from_lists(px, py, n, m, holder, float(centre[0]), float(centre[1]))
+    return np.asarray(s, dtype=float)

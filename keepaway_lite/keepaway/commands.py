@@ -1,0 +1,126 @@
+"""Keepaway commands: ``baselines``, ``bench`` and ``calibrate``.
+
+- ``python -m keepaway_lite baselines --task 3v2 --field 25 --policy random --episodes 1000 --seed 0 [--json]``
+- ``python -m keepaway_lite bench --task 3v2 --policy hand-coded --cycles 20000 [--profile] [--json]``
+- ``python -m keepaway_lite calibrate --episodes 1000 --out data/calibration.json``
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from keepaway_lite._validate import check_int
+from keepaway_lite.keepaway.calibration import calibrate, markdown_table, run_baseline
+from keepaway_lite.keepaway.config import KeepawayConfig
+from keepaway_lite.keepaway.env import KeepawayEnv
+from keepaway_lite.keepaway.policies import POLICY_NAMES, canonical_policy_name, make_team
+
+#: The cycles/s target of one process for 3v2 hand-coded (the brief's benchmark).
+TARGET_CYCLES_PER_SECOND = 10_000.0
+
+
+def _baselines(args: argparse.Namespace) -> int:
+    r = run_baseline(args.task, args.field, args.policy, check_int("episodes", args.episodes, 1), args.seed)
+    if args.json:
+        print(json.dumps({**asdict(r), "cycles_per_second": r.cycles_per_second}))
+    else:
+        print(f"{r.task} {r.field} {r.policy}: {r.mean_s:.2f} s +- {r.ci95_s:.2f} (95% CI), "
+              f"std {r.std_s:.2f}, turnover {r.turnover_fraction:.0%}, {r.episodes} episodes, "
+              f"{r.cycles} cycles ({r.cycles_per_second:,.0f} cycles/s)")
+    return 0
+
+
+def bench(task: str = "3v2", field: float = 25.0, policy: str = "hand-coded",
+          cycles: int = 20000, seed: int = 0) -> dict[str, Any]:
+    """Run at least ``cycles`` cycles in whole episodes; cycles/s and episodes/s of one process."""
+    check_int("cycles", cycles, 1)
+    cfg = KeepawayConfig.for_task(task, field)
+    env = KeepawayEnv(cfg, seed=seed)
+    team = make_team(canonical_policy_name(policy), cfg, np.random.default_rng(seed + 1))
+    n = episodes = 0
+    t0 = time.perf_counter()
+    while n < cycles:
+        env.begin_episode(team)
+        step = env.step_cycle
+        while True:
+            n += 1
+            if step():
+                break
+        episodes += 1
+    wall = time.perf_counter() - t0
+    cps = n / wall
+    return {"task": cfg.task, "field": cfg.field_name, "policy": canonical_policy_name(policy),
+            "cycles": n, "episodes": episodes, "wall_s": wall, "cycles_per_second": cps,
+            "episodes_per_second": episodes / wall,
+            "ratio_to_target": cps / TARGET_CYCLES_PER_SECOND}
+
+
+def _bench(args: argparse.Namespace) -> int:
+    if args.profile:
+        import cProfile
+        import io
+        import pstats
+        prof = cProfile.Profile()
+        prof.enable()
+        r = bench(args.task, args.field, args.policy, args.cycles, args.seed)
+        prof.disable()
+        buf = io.StringIO()
+        pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(args.profile_top)
+        print(buf.getvalue(), file=sys.stderr)
+    else:
+        r = bench(args.task, args.field, args.policy, args.cycles, args.seed)
+    if args.json:
+        print(json.dumps(r))
+    else:
+        print(f"{r['task']} {r['field']} {r['policy']}: {r['cycles_per_second']:,.0f} cycles/s, "
+              f"{r['episodes_per_second']:,.1f} episodes/s ({r['cycles']} cycles, {r['wall_s']:.1f} s; "
+              f"{r['ratio_to_target']:.2f} x the 10,000 cycles/s target)")
+    return 0
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    rows = calibrate(check_int("episodes", args.episodes, 1), args.seed, args.out,
+                     progress=not args.json)
+    if args.json:
+        print(json.dumps({"out": args.out, "results": [asdict(r) for r in rows]}))
+    else:
+        print(markdown_table(rows))
+        if args.out:
+            print(f"\nwrote {args.out}")
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``baselines``, ``bench`` and ``calibrate`` commands."""
+    p = subparsers.add_parser("baselines", help="Keepaway: mean episode duration of a benchmark policy")
+    p.add_argument("--task", default="3v2", help="NvM, e.g. 3v2, 4v3, 5v4 (default: 3v2)")
+    p.add_argument("--field", type=float, default=25.0, help="side of the square region, m (default: 25)")
+    p.add_argument("--policy", default="random", help=f"one of {', '.join(POLICY_NAMES)} (default: random)")
+    p.add_argument("--episodes", type=int, default=1000, help="episodes (default: 1000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_baselines)
+
+    p = subparsers.add_parser("bench", help="Keepaway: simulation speed of one process (cycles/s)")
+    p.add_argument("--task", default="3v2", help="NvM (default: 3v2)")
+    p.add_argument("--field", type=float, default=25.0, help="side of the square region, m (default: 25)")
+    p.add_argument("--policy", default="hand-coded", help="benchmark policy (default: hand-coded)")
+    p.add_argument("--cycles", type=int, default=20000, help="cycles to simulate, whole episodes (default: 20000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    p.add_argument("--profile", action="store_true", help="print a cProfile summary to stderr")
+    p.add_argument("--profile-top", type=int, default=25, help="functions in the profile summary (default: 25)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_bench)
+
+    p = subparsers.add_parser("calibrate", help="Keepaway: all policies x tasks, JSON + markdown table")
+    p.add_argument("--episodes", type=int, default=1000, help="episodes per policy and task (default: 1000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    p.add_argument("--out", default="data/calibration.json", help="JSON output (default: data/calibration.json)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.set_defaults(func=_calibrate)

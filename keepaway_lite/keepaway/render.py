@@ -1,0 +1,723 @@
+"""Pictures of the Keepaway simulator: draw a state, animate an episode, watch in a widget.
+
+Everything here reads :class:`~keepaway_lite.keepaway.env.Frame` snapshots, light
+frozen records of one cycle (positions in metres with the play region centred at
+(0, 0), body directions in degrees, who holds the ball, where a pass is going).
+No pymunk object is touched, so a recorded episode can be drawn, animated and
+saved long after the simulator has moved on.
+
+- :func:`draw_frame` draws one frame on a matplotlib axes: the play region, the
+  keepers (blue) and takers (red) with a tick along their body direction and a
+  faint circle of their kickable radius, the ball, a gold ring round the keeper
+  holding it, and a dashed arrow from the ball to the target of a pass in flight.
+  Players are labelled K1..KN / T1..TM in the order of the state variables
+  (K1 = the holder; the others by distance to K1) or by physical number.
+- :func:`record_episode` plays one episode through ``env.begin_episode`` /
+  ``env.step_cycle`` / ``env.frame`` (the code path of ``env.run_episode``) and
+  returns its frames; :func:`draw_trails` draws the paths of a run of frames.
+- :func:`animate`, :func:`to_jshtml` and :func:`save_gif` make moving pictures
+  (jshtml for notebooks, GIF through Pillow; no ffmpeg needed).
+- :func:`watch_widget` is an ipywidgets front end: pick a task, a field, a policy
+  and a seed, then play the episode or scrub through it (ipywidgets is imported
+  only there).
+
+Drawn sizes: players are drawn with a radius of ``player_radius`` (0.45 m by
+default, larger than the simulator's 0.3 m so they stay visible on a 25 m field);
+the kickable circle and the ball use the simulator's sizes.
+"""
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Literal, Sequence
+
+import numpy as np
+
+from keepaway_lite._validate import check_choice, check_int, check_range
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.axes import Axes
+
+#: Colours: keepers, takers, the play region, the holder's ring, the pass arrow.
+KEEPER_COLOR = "#1f5fbf"
+TAKER_COLOR = "#d62728"
+FIELD_COLOR = "#dcefd6"
+FIELD_EDGE = "#5a8f4e"
+HOLDER_COLOR = "#f2b705"
+PASS_COLOR = "#e07000"
+
+#: Default drawn radius of a player (m); the simulator's player_size is 0.3 m.
+PLAYER_RADIUS = 0.45
+#: Default kickable distance (m): player_size + ball_size + kickable_margin.
+KICKABLE_RADIUS = 1.085
+#: Default drawn ball radius (m); the simulator's ball_size is 0.085 m.
+BALL_RADIUS = 0.25
+#: Length of the body-direction tick from a player's centre (m).
+TICK_LENGTH = 1.0
+#: Seconds per simulator cycle.
+CYCLE_SECONDS = 0.1
+
+Labels = Literal["state", "physical", "none"]
+
+
+# --------------------------------------------------------------------------- orders
+def holder_index(frame: Any) -> int:
+    """Physical index of K1: the keeper holding the ball, else the keeper closest to it."""
+    if frame.holder is not None:
+        return int(frame.holder)
+    keepers = np.asarray(frame.keepers, dtype=float)
+    d = np.hypot(*(keepers - np.asarray(frame.ball, dtype=float)).T)
+    return int(np.argmin(d))
+
+
+def state_order(frame: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Physical indices of K1..KN and T1..TM, as the state variables number them.
+
+    K1 is the holder (or, while nobody holds the ball, the keeper closest to it);
+    K2..KN and T1..TM are sorted by distance to K1 (ties to the lower index).
+    Returns ``(keeper_order, taker_order)``: ``keeper_order[0]`` is K1's index.
+    """
+    keepers = np.asarray(frame.keepers, dtype=float).reshape(-1, 2)
+    takers = np.asarray(frame.takers, dtype=float).reshape(-1, 2)
+    k1 = holder_index(frame)
+    p1 = keepers[k1]
+    others = [i for i in range(len(keepers)) if i != k1]
+    dk = np.hypot(*(keepers[others] - p1).T) if others else np.zeros(0)
+    korder = np.array([k1] + [others[j] for j in np.argsort(dk, kind="stable")], dtype=int)
+    dt = np.hypot(*(takers - p1).T) if len(takers) else np.zeros(0)
+    torder = np.argsort(dt, kind="stable").astype(int)
+    return korder, torder
+
+
+def player_labels(frame: Any, labels: Labels = "state") -> tuple[list[str], list[str]]:
+    """Text labels of the keepers and the takers, in physical order.
+
+    ``"state"``: K1..KN / T1..TM as in :func:`state_order`; ``"physical"``: the
+    physical index (``k0``, ``k1``, ... / ``t0``, ...), which never changes
+    during an episode; ``"none"``: empty strings.
+    """
+    check_choice("labels", labels, ("state", "physical", "none"))
+    n, m = len(frame.keepers), len(frame.takers)
+    if labels == "none":
+        return [""] * n, [""] * m
+    if labels == "physical":
+        return [f"k{i}" for i in range(n)], [f"t{j}" for j in range(m)]
+    korder, torder = state_order(frame)
+    klab, tlab = [""] * n, [""] * m
+    for rank, i in enumerate(korder):
+        klab[i] = f"K{rank + 1}"
+    for rank, j in enumerate(torder):
+        tlab[j] = f"T{rank + 1}"
+    return klab, tlab
+
+
+def frame_caption(frame: Any, labels: Labels = "state") -> str:
+    """A one-line description: episode, cycle and seconds, who holds the ball, any pass.
+
+    Players are named as ``labels`` names them (``"none"`` names them physically).
+    """
+    klab, _ = player_labels(frame, "physical" if labels == "none" else labels)
+    t = frame.cycle * CYCLE_SECONDS
+    parts = [f"cycle {frame.cycle} ({t:.1f} s)"]
+    if getattr(frame, "episode", None) is not None:
+        parts.insert(0, f"episode {frame.episode}")
+    if frame.pass_target is not None:
+        parts.append(f"pass to {klab[int(frame.pass_target)]}")
+    elif frame.holder is not None:
+        parts.append(f"{klab[int(frame.holder)]} holds the ball")
+    else:
+        parts.append("ball loose")
+    return " | ".join(parts)
+
+
+def add_legend(ax: "Axes", *, kickable: bool = True, loc: str = "upper center") -> None:
+    """A small legend under the axes: keepers, takers, ball, holder, pass, kickable radius."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    def dot(color: str, edge: str = "black", ms: float = 8) -> Line2D:
+        return Line2D([], [], marker="o", ls="", color=color, mec=edge, ms=ms)
+
+    handles = [dot(KEEPER_COLOR), dot(TAKER_COLOR), dot("white", ms=5),
+               Line2D([], [], marker="o", ls="", mfc="none", mec=HOLDER_COLOR, mew=2.2, ms=11),
+               Line2D([], [], color=PASS_COLOR, ls="--", lw=1.6),
+               Line2D([], [], color="black", lw=1.6)]
+    names = ["keeper", "taker", "ball", "holds the ball", "pass in flight", "body direction"]
+    if kickable:
+        handles.append(Patch(facecolor=KEEPER_COLOR, alpha=0.15, edgecolor=KEEPER_COLOR))
+        names.append(f"kickable ({KICKABLE_RADIUS} m)")
+    ax.legend(handles, names, loc=loc, bbox_to_anchor=(0.5, -0.06), ncol=4, fontsize=7,
+              frameon=False, handlelength=1.6, columnspacing=1.0)
+
+
+# --------------------------------------------------------------------------- drawing
+def _new_axes(ax: "Axes | None", figsize: tuple[float, float]) -> "Axes":
+    if ax is not None:
+        return ax
+    import matplotlib.pyplot as plt
+
+    _, ax = plt.subplots(figsize=figsize)
+    return ax
+
+
+def draw_field(
+    ax: "Axes", field_length: float, field_width: float, *, margin: float = 2.0, axes: bool = True
+) -> None:
+    """Draw the play region (|x| < L/2, |y| < W/2, metres) and its centre C; set the limits."""
+    from matplotlib.patches import Rectangle
+
+    half_l, half_w = field_length / 2, field_width / 2
+    ax.set_facecolor("#f4f4f0")
+    ax.add_patch(
+        Rectangle(
+            (-half_l, -half_w), field_length, field_width,
+            facecolor=FIELD_COLOR, edgecolor=FIELD_EDGE, lw=1.5, zorder=0, gid="field",
+        )
+    )
+    ax.plot([0], [0], marker="+", color=FIELD_EDGE, ms=8, mew=1.2, zorder=1, gid="centre")
+    ax.set_xlim(-half_l - margin, half_l + margin)
+    ax.set_ylim(-half_w - margin, half_w + margin)
+    ax.set_aspect("equal")
+    if axes:
+        ax.tick_params(labelsize=7, length=2, colors="#777777")
+        for s in ax.spines.values():
+            s.set_visible(False)
+    else:
+        ax.set_axis_off()
+
+
+class FramePlot:
+    """The artists of one drawn frame, which :meth:`update` moves to another frame.
+
+    :func:`draw_frame` draws through this class; :func:`animate` keeps one and
+    updates it each animation frame (much faster than redrawing). All frames
+    given to one FramePlot must have the same numbers of keepers and takers.
+    Constructor arguments are those of :func:`draw_frame`.
+    """
+
+    def __init__(
+        self,
+        ax: "Axes",
+        frame: Any,
+        *,
+        labels: Labels = "state",
+        kickable: bool = True,
+        kickable_radius: float = KICKABLE_RADIUS,
+        player_radius: float = PLAYER_RADIUS,
+        ball_radius: float = BALL_RADIUS,
+        title: str | bool = True,
+        axes: bool = True,
+        margin: float = 2.0,
+        view: tuple[float, float, float, float] | None = None,
+    ) -> None:
+        from matplotlib import patheffects
+        from matplotlib.patches import Circle
+
+        check_choice("labels", labels, ("state", "physical", "none"))
+        check_range("kickable_radius", kickable_radius, 0.0)
+        check_range("player_radius", player_radius, 0.0, low_open=True)
+        check_range("ball_radius", ball_radius, 0.0, low_open=True)
+        self.ax, self.labels, self.title = ax, labels, title
+        self.player_radius = player_radius
+        self.n_keepers, self.n_takers = len(frame.keepers), len(frame.takers)
+        draw_field(ax, frame.field_length, frame.field_width, margin=margin, axes=axes)
+        if view is not None:
+            ax.set_xlim(view[0], view[1])
+            ax.set_ylim(view[2], view[3])
+        outline = [patheffects.withStroke(linewidth=2.5, foreground="white")]
+        self._players: dict[str, dict[str, list]] = {}
+        for kind, color, n in (("keeper", KEEPER_COLOR, self.n_keepers),
+                               ("taker", TAKER_COLOR, self.n_takers)):
+            parts: dict[str, list] = {"kickable": [], "body": [], "heading": [], "label": []}
+            for _ in range(n):
+                if kickable and kickable_radius > 0:
+                    parts["kickable"].append(ax.add_patch(Circle(
+                        (0, 0), kickable_radius, facecolor=color, alpha=0.10, edgecolor=color,
+                        lw=0.6, zorder=2, gid=f"{kind}-kickable")))
+                parts["body"].append(ax.add_patch(Circle(
+                    (0, 0), player_radius, facecolor=color, edgecolor="black", lw=0.8,
+                    zorder=4, gid=kind)))
+                parts["heading"].append(ax.plot(
+                    [0, 0], [0, 0], color="black", lw=1.6, solid_capstyle="round", zorder=5,
+                    gid=f"{kind}-heading")[0])
+                if labels != "none":
+                    parts["label"].append(ax.text(
+                        0, 0, "", color=color, fontsize=8, fontweight="bold", ha="left",
+                        va="bottom", zorder=7, path_effects=outline, gid=f"{kind}-label"))
+            self._players[kind] = parts
+        self._holder = ax.add_patch(Circle(
+            (0, 0), player_radius + 0.3, facecolor="none", edgecolor=HOLDER_COLOR, lw=2.5,
+            zorder=3, gid="holder"))
+        self._pass = None  # created on the first pass in flight
+        self._ball = ax.add_patch(Circle((0, 0), ball_radius, facecolor="white",
+                                         edgecolor="black", lw=1.0, zorder=6, gid="ball"))
+        self.update(frame)
+
+    def _move_players(self, kind: str, pos: np.ndarray, angles: np.ndarray,
+                      labels: Sequence[str]) -> None:
+        parts = self._players[kind]
+        dx = 0.7 * self.player_radius + 0.15
+        rad = np.radians(angles)
+        tips = pos + TICK_LENGTH * np.column_stack([np.cos(rad), np.sin(rad)])
+        for i, p in enumerate(pos):
+            c = (float(p[0]), float(p[1]))
+            parts["body"][i].set_center(c)
+            if parts["kickable"]:
+                parts["kickable"][i].set_center(c)
+            parts["heading"][i].set_data([p[0], tips[i, 0]], [p[1], tips[i, 1]])
+            if parts["label"]:
+                parts["label"][i].set_position((p[0] + dx, p[1] + dx))
+                parts["label"][i].set_text(labels[i])
+
+    def update(self, frame: Any, title: str | bool | None = None) -> None:
+        """Move every artist to ``frame``; ``title`` overrides the constructor's for this frame."""
+        from matplotlib.patches import FancyArrowPatch
+
+        keepers = np.asarray(frame.keepers, dtype=float).reshape(-1, 2)
+        takers = np.asarray(frame.takers, dtype=float).reshape(-1, 2)
+        if (len(keepers), len(takers)) != (self.n_keepers, self.n_takers):
+            raise ValueError(
+                f"frame must have {self.n_keepers} keepers and {self.n_takers} takers, "
+                f"got {len(keepers)} and {len(takers)}")
+        ball = np.asarray(frame.ball, dtype=float)
+        klab, tlab = player_labels(frame, self.labels)
+        self._move_players("keeper", keepers, np.asarray(frame.keeper_angles, dtype=float), klab)
+        self._move_players("taker", takers, np.asarray(frame.taker_angles, dtype=float), tlab)
+        self._ball.set_center((float(ball[0]), float(ball[1])))
+        holder = frame.holder
+        self._holder.set_visible(holder is not None)
+        if holder is not None:
+            self._holder.set_center(tuple(keepers[int(holder)]))
+        target = frame.pass_target
+        if target is not None:
+            a, b = tuple(ball), tuple(keepers[int(target)])
+            if self._pass is None:
+                self._pass = self.ax.add_patch(FancyArrowPatch(
+                    a, b, arrowstyle="-|>", mutation_scale=12, color=PASS_COLOR, lw=1.6,
+                    linestyle=(0, (4, 2)), shrinkA=0, shrinkB=0, zorder=3, gid="pass"))
+            # stop the arrow head at the edge of the target's drawn body
+            vec = np.subtract(b, a)
+            dist = float(np.hypot(*vec))
+            if dist > self.player_radius:
+                b = tuple(np.asarray(b) - vec / dist * self.player_radius)
+            self._pass.set_positions(a, b)
+            self._pass.set_visible(True)
+        elif self._pass is not None:
+            self._pass.set_visible(False)
+        title = self.title if title is None else title
+        if title:
+            text = frame_caption(frame, self.labels) if title is True else str(title)
+            self.ax.set_title(text, fontsize=9)
+        else:
+            self.ax.set_title("")
+
+    def artists(self) -> list:
+        """Every artist this plot moves (for blitting)."""
+        out = [a for parts in self._players.values() for group in parts.values() for a in group]
+        out += [self._holder, self._ball] + ([self._pass] if self._pass is not None else [])
+        return out
+
+
+def draw_frame(
+    frame: Any,
+    ax: "Axes | None" = None,
+    *,
+    labels: Labels = "state",
+    kickable: bool = True,
+    kickable_radius: float = KICKABLE_RADIUS,
+    player_radius: float = PLAYER_RADIUS,
+    ball_radius: float = BALL_RADIUS,
+    title: str | bool = True,
+    axes: bool = True,
+    margin: float = 2.0,
+    view: tuple[float, float, float, float] | None = None,
+    legend: bool = False,
+    figsize: tuple[float, float] = (5.0, 5.0),
+) -> "Axes":
+    """Draw one frame of Keepaway on ``ax`` (a new figure when None) and return the axes.
+
+    Parameters
+    ----------
+    frame:
+        A ``Frame`` (or any object with its attributes): ``keepers`` (N, 2) and
+        ``takers`` (M, 2) positions in metres, ``ball`` (2,), ``keeper_angles`` /
+        ``taker_angles`` body directions in degrees, ``holder`` and ``pass_target``
+        (physical keeper index or None), ``field_length`` / ``field_width`` (m),
+        ``cycle`` and ``episode``.
+    labels:
+        ``"state"`` (K1 = holder, others by distance to K1, as the state variables
+        number them), ``"physical"`` (k0, k1, ...; fixed for the episode) or ``"none"``.
+    kickable:
+        Draw each player's kickable circle (radius ``kickable_radius``, metres).
+    player_radius, ball_radius:
+        Drawn radii (m); see the module docstring.
+    title:
+        True for :func:`frame_caption`, a string for your own, False for none.
+    axes:
+        Show the metre ticks; False hides the axes.
+    margin:
+        Room drawn round the play region (m), where a ball going out shows.
+    view:
+        ``(xmin, xmax, ymin, ymax)`` in metres to zoom in (default: the whole region).
+    legend:
+        Add a key under the field (:func:`add_legend`).
+
+    Artists carry a ``gid`` so tests and notebooks can find them: ``"keeper"``,
+    ``"taker"``, ``"ball"``, ``"holder"`` (the gold ring, only while a keeper
+    holds the ball), ``"pass"`` (only while a pass is in flight),
+    ``"keeper-kickable"``, ``"keeper-heading"``, ``"keeper-label"``, and the
+    same for takers.
+    """
+    ax = _new_axes(ax, figsize)
+    FramePlot(ax, frame, labels=labels, kickable=kickable, kickable_radius=kickable_radius,
+              player_radius=player_radius, ball_radius=ball_radius, title=title, axes=axes,
+              margin=margin, view=view)
+    if legend:
+        add_legend(ax, kickable=kickable)
+    return ax
+
+
+def draw_trails(
+    frames: Sequence[Any],
+    ax: "Axes | None" = None,
+    *,
+    ball: bool = True,
+    keepers: bool = True,
+    takers: bool = True,
+    alpha: float = 0.6,
+    figsize: tuple[float, float] = (5.0, 5.0),
+    **draw_kwargs: Any,
+) -> "Axes":
+    """Draw the last of ``frames`` with the paths every player and the ball took to get there.
+
+    Handy to show a behaviour in one still picture: a keeper's intercept run, the
+    GetOpen moves of the others, the takers closing in, the ball's passes.
+    ``draw_kwargs`` go to :func:`draw_frame`.
+    """
+    if not frames:
+        raise ValueError("frames must hold at least 1 frame, got 0")
+    ax = draw_frame(frames[-1], ax, figsize=figsize, **draw_kwargs)
+    if keepers:
+        path = np.stack([np.asarray(f.keepers, dtype=float) for f in frames])
+        for i in range(path.shape[1]):
+            ax.plot(path[:, i, 0], path[:, i, 1], color=KEEPER_COLOR, lw=1.0, alpha=alpha,
+                    zorder=1.5, gid="keeper-trail")
+    if takers:
+        path = np.stack([np.asarray(f.takers, dtype=float) for f in frames])
+        for j in range(path.shape[1]):
+            ax.plot(path[:, j, 0], path[:, j, 1], color=TAKER_COLOR, lw=1.0, alpha=alpha,
+                    zorder=1.5, gid="taker-trail")
+    if ball:
+        path = np.stack([np.asarray(f.ball, dtype=float) for f in frames])
+        ax.plot(path[:, 0], path[:, 1], color="#333333", lw=1.2, ls=(0, (1, 1)),
+                alpha=min(1.0, alpha + 0.3), zorder=1.6, gid="ball-trail")
+    return ax
+
+
+def getopen_points(config: Any) -> np.ndarray:
+    """The GetOpen candidate points, shape (g*g, 2), m: a g x g grid over the middle of the region.
+
+    ``g = config.getopen_grid`` (5) points per axis, ``config.getopen_margin``
+    (15%) of the region left free on each side.
+    """
+    g, m = config.getopen_grid, config.getopen_margin
+    xs = np.linspace(-1.0, 1.0, g) * config.field_length / 2 * (1 - 2 * m)
+    ys = np.linspace(-1.0, 1.0, g) * config.field_width / 2 * (1 - 2 * m)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    return np.column_stack([gx.ravel(), gy.ravel()])
+
+
+def draw_getopen_grid(
+    frame: Any,
+    config: Any,
+    ax: "Axes | None" = None,
+    *,
+    pos_from: Sequence[float] | None = None,
+    cones: bool = False,
+    figsize: tuple[float, float] = (5.0, 5.0),
+    **draw_kwargs: Any,
+) -> "Axes":
+    """Draw ``frame`` with the GetOpen grid: open points (green rings) and points a taker blocks (grey x).
+
+    A point is blocked when a taker stands in the pass cone from ``pos_from``
+    (default: the ball, which is where a held ball will be passed from) to it,
+    with the cone half-width ``config.pass_cone_width`` per metre along the
+    line. ``cones`` also shades the cone to every blocked point, so you see the
+    taker standing in it. With ``ax`` given
+    the frame is assumed drawn already (e.g. by :func:`draw_trails`) and only
+    the grid is added. ``draw_kwargs`` go to :func:`draw_frame`.
+    """
+    from matplotlib.patches import Polygon
+
+    from keepaway_lite.keepaway.skills import in_pass_cone
+
+    if ax is None:
+        ax = draw_frame(frame, None, figsize=figsize, **draw_kwargs)
+    src = np.asarray(frame.ball if pos_from is None else pos_from, dtype=float)
+    takers = np.asarray(frame.takers, dtype=float).reshape(-1, 2)
+    width = float(config.pass_cone_width)
+    pts = getopen_points(config)
+    blocked = np.array([any(in_pass_cone(src[0], src[1], p[0], p[1], t[0], t[1], width)
+                            for t in takers) for p in pts], dtype=bool)
+    if cones:
+        for p in pts[blocked]:
+            v = p - src
+            n = np.array([-v[1], v[0]]) * width
+            ax.add_patch(Polygon([src, p + n, p - n], closed=True, facecolor="#888888",
+                                 alpha=0.15, edgecolor="#888888", lw=0.5, zorder=1.2,
+                                 gid="getopen-cone"))
+    ax.scatter(*pts[~blocked].T, s=40, facecolors="none", edgecolors="#2a9d3a", linewidths=1.4,
+               zorder=1.8, gid="getopen-open")
+    ax.scatter(*pts[blocked].T, s=30, marker="x", color="#888888", linewidths=1.2,
+               zorder=1.8, gid="getopen-blocked")
+    return ax
+
+
+# --------------------------------------------------------------------------- recording
+def record_episode(
+    env: Any,
+    agents: Any,
+    *,
+    max_cycles: int | None = None,
+    every: int = 1,
+    setup: Callable[[Any], Any] | None = None,
+) -> list[Any]:
+    """Play one episode on ``env`` with ``agents`` and return its frames.
+
+    The frames are ``env.frame()`` after ``env.begin_episode(agents)`` and after
+    each ``env.step_cycle()``: the same code path as ``env.run_episode``, so a
+    recorded episode is the episode the environment would have run. The last
+    frame is the one in which the episode ended (ball out or taken), unless
+    ``max_cycles`` (cycles, >= 1) cut the recording first; the episode is then left
+    unfinished on ``env``. ``every`` keeps one frame in ``every`` (the first and
+    the last are always kept). ``setup(env)``, when given, runs right after
+    ``begin_episode``: e.g. ``lambda e: e.place(players, ball)`` stages a
+    situation. Seed the episode with ``env.reset(seed=...)`` before calling.
+    """
+    check_int("every", every, 1)
+    if max_cycles is not None:
+        check_int("max_cycles", max_cycles, 1)
+    env.begin_episode(agents)
+    if setup is not None:
+        setup(env)
+    frames = [env.frame()]
+    cycles = 0
+    while True:
+        done = env.step_cycle()
+        cycles += 1
+        last = done or (max_cycles is not None and cycles >= max_cycles)
+        if last or cycles % every == 0:
+            frames.append(env.frame())
+        if last:
+            return frames
+
+
+def segments(frames: Sequence[Any], what: Literal["hold", "pass", "loose"]) -> list[tuple[int, int]]:
+    """Runs of consecutive frames in which a keeper holds the ball, a pass is in flight, or neither.
+
+    Returns ``(start, stop)`` index pairs (``frames[start:stop]``), in order.
+    Useful to pick a behaviour out of a recorded episode: the first pass, the
+    intercept at the start, a long hold.
+    """
+    check_choice("what", what, ("hold", "pass", "loose"))
+
+    def state(f: Any) -> str:
+        if f.pass_target is not None:
+            return "pass"
+        return "hold" if f.holder is not None else "loose"
+
+    out: list[tuple[int, int]] = []
+    start = None
+    for k, f in enumerate(frames):
+        if state(f) == what:
+            start = k if start is None else start
+        elif start is not None:
+            out.append((start, k))
+            start = None
+    if start is not None:
+        out.append((start, len(frames)))
+    return out
+
+
+# --------------------------------------------------------------------------- animation
+def animate(
+    frames: Sequence[Any],
+    interval: int = 100,
+    *,
+    figsize: tuple[float, float] = (5.0, 5.0),
+    dpi: int = 72,
+    captions: Sequence[str] | None = None,
+    close: bool = True,
+    **draw_kwargs: Any,
+) -> "FuncAnimation":
+    """An animation of ``frames``, one frame per ``interval`` milliseconds (100 = real time).
+
+    The first frame is drawn as :func:`draw_frame` would (``draw_kwargs`` go
+    there: labels, kickable, title, axes, ...) and the artists are moved for each
+    later frame; ``captions`` (one string per frame) replaces the default titles. The
+    pyplot figure is closed when ``close`` so a notebook shows only what
+    :func:`to_jshtml` returns; saving still works.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation
+
+    if not frames:
+        raise ValueError("frames must hold at least 1 frame, got 0")
+    check_int("interval", interval, 1)
+    if captions is not None and len(captions) != len(frames):
+        raise ValueError(f"captions must have one entry per frame ({len(frames)}), got {len(captions)}")
+    fig, ax = plt.subplots(figsize=figsize, dpi=dpi)
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.06, top=0.92)
+    plot = FramePlot(ax, frames[0], **draw_kwargs)
+
+    def update(k: int) -> list:
+        plot.update(frames[k], title=None if captions is None else captions[k])
+        return plot.artists()
+
+    anim = FuncAnimation(fig, update, frames=len(frames), interval=interval, blit=False,
+                         repeat=False)
+    if close:
+        plt.close(fig)
+    return anim
+
+
+def to_jshtml(anim: "FuncAnimation", *, default_mode: str = "once", embed_limit_mb: float = 50.0) -> Any:
+    """The animation as an HTML player for a notebook (``IPython.display.HTML``; a str without IPython).
+
+    Uses matplotlib's ``to_jshtml`` (frames embedded as PNG; no ffmpeg needed).
+    ``embed_limit_mb`` raises matplotlib's 20 MB cap on the embedded frames.
+    """
+    import matplotlib as mpl
+
+    check_choice("default_mode", default_mode, ("once", "loop", "reflect"))
+    with mpl.rc_context({"animation.embed_limit": embed_limit_mb}):
+        html = anim.to_jshtml(default_mode=default_mode)
+    try:
+        from IPython.display import HTML
+    except ImportError:  # pragma: no cover
+        return html
+    return HTML(html)
+
+
+def save_gif(
+    anim_or_frames: "FuncAnimation | Sequence[Any]",
+    path: str | Path,
+    fps: int = 10,
+    **animate_kwargs: Any,
+) -> Path:
+    """Save an animation (or a list of frames, animated first) as a GIF via Pillow; return the path.
+
+    ``fps`` frames per second: 10 is real time for one frame per cycle.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    check_int("fps", fps, 1)
+    anim = anim_or_frames
+    if not isinstance(anim, FuncAnimation):
+        anim = animate(list(anim_or_frames), interval=max(1, round(1000 / fps)), **animate_kwargs)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(str(path), writer=PillowWriter(fps=fps))
+    return path
+
+
+def frame_png(frame: Any, *, figsize: tuple[float, float] = (5.0, 5.0), dpi: int = 80,
+              **draw_kwargs: Any) -> bytes:
+    """One frame drawn with :func:`draw_frame`, as PNG bytes (no pyplot figure left open)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, dpi=dpi)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.06, top=0.92)
+    draw_frame(frame, ax, **draw_kwargs)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+# --------------------------------------------------------------------------- widget
+def _record_task(task: str, field: float, policy: str, seed: int, max_cycles: int) -> list[Any]:
+    """Record one seeded episode of ``task`` on a ``field`` x ``field`` region with ``policy``."""
+    from keepaway_lite.keepaway.config import KeepawayConfig
+    from keepaway_lite.keepaway.env import KeepawayEnv
+    from keepaway_lite.keepaway.policies import make_policy
+
+    config = KeepawayConfig.for_task(task, field=field)
+    env = KeepawayEnv(config, seed=seed)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    agents = [make_policy(policy, config.n_keepers, rng) for _ in range(config.n_keepers)]
+    return record_episode(env, agents, max_cycles=max_cycles)
+
+
+def watch_widget(
+    task: str = "3v2",
+    field: float = 25.0,
+    policy: str = "hand-coded",
+    seed: int = 0,
+    *,
+    max_cycles: int = 600,
+    labels: Labels = "state",
+    record: Callable[[str, float, str, int, int], list[Any]] | None = None,
+) -> Any:
+    """An ipywidgets panel to watch one episode: task, field, policy and seed, then play or scrub.
+
+    Press *Run* to record an episode (at most ``max_cycles`` cycles) with the
+    chosen settings; the *play* button and the slider move through its frames,
+    one per cycle (play runs at real time, 100 ms per cycle). Frames are drawn
+    with :func:`draw_frame` into an image, so the panel works with any
+    matplotlib backend. ``record(task, field, policy, seed, max_cycles)``
+    replaces the recorder (tests use it). Returns the panel (display it, or
+    leave it as a cell's last value).
+    """
+    import ipywidgets as w
+
+    from keepaway_lite.keepaway.policies import POLICY_NAMES
+
+    record = record or _record_task
+    task_w = w.Dropdown(options=["3v2", "4v3", "5v4"], value=task, description="task")
+    field_w = w.Dropdown(options=[20.0, 25.0], value=float(field), description="field (m)")
+    policy_w = w.Dropdown(options=list(POLICY_NAMES), value=policy, description="policy")
+    seed_w = w.BoundedIntText(value=seed, min=0, max=2**31 - 1, description="seed")
+    labels_w = w.Dropdown(options=["state", "physical", "none"], value=labels, description="labels")
+    run_w = w.Button(description="Run", button_style="primary", icon="play")
+    play_w = w.Play(value=0, min=0, max=0, step=1, interval=100, description="play")
+    slider_w = w.IntSlider(value=0, min=0, max=0, description="cycle", continuous_update=True,
+                           layout=w.Layout(width="420px"))
+    w.jslink((play_w, "value"), (slider_w, "value"))
+    image_w = w.Image(format="png", layout=w.Layout(width="440px"))
+    status_w = w.HTML()
+    state: dict[str, Any] = {"frames": [], "cache": {}}
+
+    def show(k: int) -> None:
+        frames = state["frames"]
+        if not frames:
+            return
+        key = (k, labels_w.value)
+        if key not in state["cache"]:
+            state["cache"][key] = frame_png(frames[k], labels=labels_w.value)
+        image_w.value = state["cache"][key]
+
+    def run(_: Any = None) -> None:
+        status_w.value = "recording ..."
+        frames = record(task_w.value, float(field_w.value), policy_w.value, int(seed_w.value),
+                        max_cycles)
+        state["frames"], state["cache"] = frames, {}
+        play_w.value = slider_w.value = 0
+        play_w.max = slider_w.max = len(frames) - 1
+        secs = frames[-1].cycle * CYCLE_SECONDS
+        status_w.value = (f"{len(frames)} frames, episode lasted {secs:.1f} s"
+                          + (" (cut at max_cycles)" if len(frames) > max_cycles else ""))
+        show(0)
+
+    slider_w.observe(lambda ch: show(int(ch["new"])), names="value")
+    labels_w.observe(lambda ch: show(int(slider_w.value)), names="value")
+    run_w.on_click(run)
+    run()
+    controls = w.VBox([w.HBox([task_w, field_w]), w.HBox([policy_w, seed_w]),
+                       w.HBox([labels_w, run_w])])
+    return w.VBox([controls, w.HBox([play_w, slider_w]), image_w, status_w])

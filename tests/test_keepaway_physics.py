@@ -1,0 +1,178 @@
+"""The rcssserver motion model: limits, decay, kicks, kickable distance, collisions."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from keepaway_lite.keepaway.config import KeepawayConfig
+from keepaway_lite.keepaway.physics import World, actual_turn, kick_power_rate
+
+FAR = [(-10.0, -10.0), (10.0, -10.0), (10.0, 10.0), (-10.0, 10.0), (0.0, 10.0)]
+
+
+def world(seed: int = 0, **kw: float) -> World:
+    return World(KeepawayConfig(**kw), np.random.default_rng(seed))
+
+
+def test_speeds_never_exceed_limits() -> None:
+    """Random dashes and full kicks for 3000 cycles; noise is added after the clip.
+
+    Tolerance: the move speed may exceed the limit by the noise, at most
+    rand * sqrt(2) relative; without noise it never exceeds it (1e-12).
+    """
+    for rand in (0.0, None):
+        kw = {} if rand is None else {"ball_rand": 0.0, "player_rand": 0.0}
+        w = world(1, **kw)
+        cfg = w.cfg
+        rng = np.random.default_rng(2)
+        w.place(FAR, (0.0, 0.0))
+        slack_p = 1 + cfg.player_rand * math.sqrt(2) + 1e-12
+        slack_b = 1 + cfg.ball_rand * math.sqrt(2) + 1e-12
+        for _ in range(3000):
+            for i in range(5):
+                if rng.random() < 0.5:
+                    w.dash(i, rng.uniform(-100, 100))
+                else:
+                    w.turn(i, rng.uniform(-180, 180))
+            w.px[0], w.py[0] = w.bx - 0.5, w.by  # keep the ball kickable for player 0
+            w.bodies[0].position = (w.px[0], w.py[0])
+            w.kick(0, 100.0, rng.uniform(-180, 180))
+            w.step()
+            if abs(w.bx) > 40 or abs(w.by) > 40:
+                w.place(FAR, (0.0, 0.0))
+            assert max(w.last_speed) <= cfg.player_speed_max * slack_p
+            assert w.last_ball_speed <= cfg.ball_speed_max * slack_b
+            for i in range(5):
+                assert math.hypot(w.vx[i], w.vy[i]) <= cfg.player_speed_max * slack_p * cfg.player_decay + 1e-12
+
+
+def test_free_ball_decays_by_094() -> None:
+    """Without noise the free ball's speed is exactly x0.94 per cycle (rel 1e-12);
+    with noise the ratio stays within 0.94 * (1 +- 0.05 sqrt 2)."""
+    w = world(0, ball_rand=0.0)
+    w.place(FAR, (0.0, 0.0))
+    w.bvx, w.bvy = 1.5, 0.5
+    prev = math.hypot(w.bvx, w.bvy)
+    for _ in range(30):
+        w.step()
+        s = math.hypot(w.bvx, w.bvy)
+        assert s == pytest.approx(0.94 * prev, rel=1e-12)
+        prev = s
+    w = world(3)
+    w.place(FAR, (0.0, 0.0))
+    w.bvx, w.bvy = 2.0, 0.0
+    prev = 2.0
+    for _ in range(30):
+        w.step()
+        s = math.hypot(w.bvx, w.bvy)
+        assert 0.94 * (1 - 0.05 * math.sqrt(2)) - 1e-12 <= s / prev <= 0.94 * (1 + 0.05 * math.sqrt(2)) + 1e-12
+        prev = s
+
+
+@pytest.mark.parametrize("dist,ang", [(0.4, 0.0), (0.7, 30.0), (1.0, 90.0), (1.08, 180.0), (0.385, -45.0)])
+def test_kick_effective_power_formula(dist: float, ang: float) -> None:
+    """Ball speed after a kick of power 60 on a still ball = 60 * 0.027 * (1 - 0.25|dir|/180
+    - 0.25 (dist - 0.385)/0.7) (noise off; abs 1e-12)."""
+    w = world(0, ball_rand=0.0, player_rand=0.0)
+    players = list(FAR)
+    players[0] = (0.0, 0.0)
+    a = math.radians(ang)
+    w.place(players, (dist * math.cos(a), dist * math.sin(a)))
+    w.angle[0] = 0.0
+    assert w.kick(0, 60.0, 0.0)
+    w.step()
+    expected = 60 * 0.027 * (1 - 0.25 * abs(ang) / 180 - 0.25 * (dist - 0.385) / 0.7)
+    assert w.last_ball_speed == pytest.approx(expected, abs=1e-12)
+    assert kick_power_rate(w.cfg, dist, ang) * 60 == pytest.approx(expected, abs=1e-12)
+
+
+def test_kicks_add() -> None:
+    """Two players kicking the same way add their accelerations (abs 1e-12)."""
+    w = world(0, ball_rand=0.0)
+    players = list(FAR)
+    players[0] = (-0.5, 0.0)
+    players[3] = (0.5, 0.0)
+    w.place(players, (0.0, 0.0))
+    w.angle[0] = 0.0
+    w.angle[3] = 180.0
+    r0, r3 = w.kick_rate(0), w.kick_rate(3)
+    w.kick(0, 30.0, 0.0)
+    w.kick(3, 20.0, 180.0)  # both push toward +x
+    w.step()
+    assert w.last_ball_speed == pytest.approx(30 * r0 + 20 * r3, abs=1e-12)
+
+
+def test_kickable_distance_is_1085() -> None:
+    cfg = KeepawayConfig()
+    assert cfg.kickable_distance == pytest.approx(1.085, abs=1e-12)
+    w = world(0)
+    players = list(FAR)
+    players[0] = (0.0, 0.0)
+    w.place(players, (1.084, 0.0))
+    assert w.kick(0, 10.0, 0.0)
+    w.place(players, (1.086, 0.0))
+    assert not w.kick(0, 10.0, 0.0)
+
+
+def test_overlapping_bodies_are_separated() -> None:
+    """Two players 0.2 m apart end at least 0.6 m apart (the sum of radii, abs 1e-9),
+    and their velocities are multiplied by -0.1."""
+    w = world(0, player_rand=0.0, ball_rand=0.0)
+    players = list(FAR)
+    players[0] = (0.0, 0.0)
+    players[1] = (0.2, 0.0)
+    w.place(players, (5.0, 5.0))
+    w.vx[0] = 0.3
+    w.step()
+    d = math.hypot(w.px[1] - w.px[0], w.py[1] - w.py[0])
+    assert d >= 0.6 - 1e-9
+    assert w.vx[0] == pytest.approx(0.3 * 0.4 * -0.1, abs=1e-12)
+    # a ball on a player is pushed out to the sum of the radii
+    players[1] = FAR[1]
+    w.place(players, (0.1, 0.0))
+    w.step()
+    assert math.hypot(w.bx - w.px[0], w.by - w.py[0]) >= 0.385 - 1e-9
+
+
+def test_full_dash_settles_near_one_metre_per_cycle() -> None:
+    w = world(0, player_rand=0.0)
+    w.place(FAR, (0.0, 0.0))
+    w.angle[0] = 0.0
+    for _ in range(20):
+        w.dash(0, 100.0)
+        w.step()
+    assert w.last_speed[0] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_turn_inertia_and_noise() -> None:
+    """turn = moment / (1 + 5|v|) exactly without noise; within +-10% with it."""
+    cfg = KeepawayConfig()
+    assert actual_turn(cfg, 90.0, 0.5) == pytest.approx(90.0 / 3.5)
+    assert actual_turn(cfg, 300.0, 0.0) == pytest.approx(180.0)
+    w = world(4)
+    w.place(FAR, (0.0, 0.0))
+    for _ in range(200):
+        before = w.angle[0]
+        w.turn(0, 60.0)
+        w.step()
+        d = (w.angle[0] - before + 180) % 360 - 180
+        assert 54.0 - 1e-9 <= d <= 66.0 + 1e-9
+
+
+def test_velocity_funcs_give_the_same_world() -> None:
+    """pymunk velocity_funcs for the decay and the mirror path agree bit for bit."""
+    runs = []
+    for vf in (False, True):
+        cfg = KeepawayConfig()
+        w = World(cfg, np.random.default_rng(5), velocity_funcs=vf)
+        w.place(FAR, (-9.5, -9.5))
+        rng = np.random.default_rng(6)
+        for _ in range(300):
+            for i in range(5):
+                w.dash(i, rng.uniform(-100, 100))
+            w.kick(0, 50.0, rng.uniform(-180, 180))
+            w.step()
+        runs.append((list(w.px), list(w.vx), w.bx, w.bvx))
+    assert runs[0] == runs[1]

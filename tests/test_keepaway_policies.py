@@ -1,0 +1,60 @@
+"""Benchmark policies: names, the hand-coded rule, and the robust orderings."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from keepaway_lite.keepaway.calibration import run_baseline
+from keepaway_lite.keepaway.features import state_variable_names
+from keepaway_lite.keepaway.policies import POLICY_NAMES, hand_coded_action, make_policy
+
+
+def test_make_policy_names() -> None:
+    rng = np.random.default_rng(0)
+    for name in POLICY_NAMES:
+        p = make_policy(name, 3, rng)
+        assert 0 <= p.start(np.zeros(13)) < 3
+    assert make_policy("Pass K2", 3).start(np.zeros(13)) == 1
+    with pytest.raises(ValueError, match="random, hold, pass-k2, hand-coded"):
+        make_policy("greedy", 3, rng)
+    with pytest.raises(ValueError, match="rng"):
+        make_policy("random", 3)
+
+
+def test_random_policy_is_uniform_and_seeded() -> None:
+    a = make_policy("random", 4, np.random.default_rng(1))
+    b = make_policy("random", 4, np.random.default_rng(1))
+    xs = [a.step(0.1, np.zeros(19)) for _ in range(4000)]
+    assert xs == [b.step(0.1, np.zeros(19)) for _ in range(4000)]
+    counts = np.bincount(xs, minlength=4) / 4000
+    assert np.all(np.abs(counts - 0.25) < 0.03)  # 4000 draws: sd 0.007
+
+
+def _state(d_t1: float, min_d: list[float], min_ang: list[float]) -> np.ndarray:
+    names = state_variable_names(3, 2)
+    s = np.full(len(names), 5.0)
+    s[names.index("d(K1,T1)")] = d_t1
+    for i, v in enumerate(min_d):
+        s[names.index(f"min_j d(K{i + 2},Tj)")] = v
+    for i, v in enumerate(min_ang):
+        s[names.index(f"min_j ang(K{i + 2},K1,Tj)")] = v
+    return s
+
+
+def test_hand_coded_rule() -> None:
+    """Scores: hold 90, pass k = 4 min_j d(Kk,Tj) + min_j ang(Kk,K1,Tj)."""
+    assert hand_coded_action(_state(5.1, [0, 0], [0, 0]), 3, 2) == 0  # taker farther than 5 m: hold
+    assert hand_coded_action(_state(3.0, [10, 12], [30, 10]), 3, 2) == 0  # 70, 58 < 90: hold
+    assert hand_coded_action(_state(3.0, [25, 20], [5, 15]), 3, 2) == 1  # 105 > 95 > 90
+    assert hand_coded_action(_state(3.0, [20, 25], [5, 15]), 3, 2) == 2  # 85 < 90 < 115
+    assert hand_coded_action(_state(3.0, [20, 20], [15, 15]), 3, 2) == 1  # 95 = 95: the lower k
+    assert hand_coded_action(_state(3.0, [15, 0], [30, 0]), 3, 2) == 0  # 90 = 90: hold
+
+
+def test_orderings_on_3v2() -> None:
+    """hold < random < hand-coded, hand-coded more than twice random (60 episodes each)."""
+    hold = run_baseline("3v2", 25, "hold", 60, seed=1).mean_s
+    rnd = run_baseline("3v2", 25, "random", 60, seed=1).mean_s
+    hc = run_baseline("3v2", 25, "hand-coded", 60, seed=1).mean_s
+    assert hold < rnd < hc
+    assert hc > 2 * rnd

@@ -1,0 +1,69 @@
+"""Property tests (hypothesis): random seeds, tasks, fields and actions.
+
+20 examples x 5000 cycles = 100,000 cycles in total: no exception, no NaN or
+infinity in any position or velocity, every episode ends (within 20,000 cycles).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from keepaway_lite.keepaway.config import KeepawayConfig
+from keepaway_lite.keepaway.env import KeepawayEnv
+
+CYCLES_PER_EXAMPLE = 5000
+EXAMPLES = 20
+MAX_EPISODE = 20000
+
+
+class RandomActions:
+    """An agent drawing actions from its own generator, with a bias toward one action."""
+
+    def __init__(self, n: int, rng: np.random.Generator, bias: int, p_bias: float) -> None:
+        self.n, self.rng, self.bias, self.p_bias = n, rng, bias, p_bias
+
+    def _act(self, state: np.ndarray) -> int:
+        assert np.all(np.isfinite(state))
+        if self.rng.random() < self.p_bias:
+            return self.bias
+        return int(self.rng.integers(self.n))
+
+    def start(self, state: np.ndarray) -> int:
+        return self._act(state)
+
+    def step(self, reward: float, state: np.ndarray) -> int:
+        assert reward > 0 and math.isfinite(reward)
+        return self._act(state)
+
+    def end(self, reward: float, state: np.ndarray | None = None) -> None:
+        assert reward >= 0 and math.isfinite(reward)
+
+
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31 - 1), task=st.sampled_from(["3v2", "4v3", "5v4", "2v1", "3v3"]),
+       field=st.sampled_from([15.0, 20.0, 25.0]), p_bias=st.floats(0.0, 1.0),
+       bias=st.integers(0, 10))
+def test_random_play_is_sound(seed: int, task: str, field: float, p_bias: float, bias: int) -> None:
+    cfg = KeepawayConfig.for_task(task, field)
+    env = KeepawayEnv(cfg, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    agents = [RandomActions(cfg.n_keepers, rng, bias % cfg.n_keepers, p_bias) for _ in range(cfg.n_keepers)]
+    w = env.world
+    cycles = 0
+    while cycles < CYCLES_PER_EXAMPLE:
+        env.begin_episode(agents)
+        n = 0
+        while True:
+            done = env.step_cycle()
+            n += 1
+            assert n <= MAX_EPISODE, "an episode did not end"
+            vals = w.px + w.py + w.vx + w.vy + w.angle + [w.bx, w.by, w.bvx, w.bvy]
+            assert all(math.isfinite(v) for v in vals)
+            if done:
+                break
+        log = env.last_log
+        assert log.cycles == n and log.ended_by in ("turnover", "out")
+        cycles += n

@@ -1,0 +1,280 @@
+"""Tests of keepaway_lite.keepaway.render: drawn artists, labels, animation, GIF, recording.
+
+The drawing tests use hand-made frames (a stand-in with the Frame attributes);
+the recording tests run the real simulator and are skipped until it exists.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from keepaway_lite.keepaway import render
+
+
+@dataclass(frozen=True)
+class StandInFrame:
+    """The attributes of keepaway_lite.keepaway.env.Frame, for tests only."""
+
+    keepers: np.ndarray
+    takers: np.ndarray
+    ball: np.ndarray
+    ball_vel: np.ndarray
+    keeper_angles: np.ndarray
+    taker_angles: np.ndarray
+    holder: int | None
+    pass_target: int | None
+    field_length: float = 25.0
+    field_width: float = 25.0
+    cycle: int = 0
+    episode: int = 0
+
+
+def make_frame(n: int = 3, m: int = 2, *, holder: int | None = 0, pass_target: int | None = None,
+               cycle: int = 7, shift: float = 0.0) -> StandInFrame:
+    rng = np.random.default_rng(n * 10 + m)
+    keepers = rng.uniform(-10, 10, size=(n, 2)) + shift
+    takers = rng.uniform(-10, 10, size=(m, 2)) - shift
+    ball = keepers[holder] + 0.5 if holder is not None else np.array([0.5, -0.5]) + shift
+    return StandInFrame(keepers, takers, ball, np.zeros(2), rng.uniform(-180, 180, n),
+                        rng.uniform(-180, 180, m), holder, pass_target, cycle=cycle)
+
+
+def visible(ax, gid: str) -> list:
+    artists = list(ax.patches) + list(ax.lines) + list(ax.texts)
+    return [a for a in artists if a.get_gid() == gid and a.get_visible()]
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+@pytest.mark.parametrize("n,m", [(3, 2), (4, 3), (5, 4)])
+def test_draw_frame_has_one_patch_per_player_and_a_holder_ring(n, m):
+    ax = render.draw_frame(make_frame(n, m, holder=1))
+    assert len(visible(ax, "keeper")) == n
+    assert len(visible(ax, "taker")) == m
+    assert len(visible(ax, "keeper-kickable")) == n
+    assert len(visible(ax, "taker-kickable")) == m
+    assert len(visible(ax, "keeper-heading")) == n
+    assert len(visible(ax, "ball")) == 1
+    assert len(visible(ax, "holder")) == 1
+    assert visible(ax, "holder")[0].center == pytest.approx(tuple(make_frame(n, m, holder=1).keepers[1]))
+    assert visible(ax, "pass") == []
+
+
+def test_pass_arrow_only_while_a_pass_is_in_flight():
+    f = make_frame(holder=None, pass_target=2)
+    ax = render.draw_frame(f)
+    assert len(visible(ax, "pass")) == 1
+    assert visible(ax, "holder") == []
+    arrow = visible(ax, "pass")[0]
+    start, end = arrow._posA_posB
+    assert start == pytest.approx(tuple(f.ball))
+    # the head stops at the edge of the target's drawn body
+    dist = np.hypot(*(np.asarray(end) - f.keepers[2]))
+    assert dist == pytest.approx(render.PLAYER_RADIUS, abs=1e-9)
+
+
+def test_frameplot_update_hides_the_arrow_when_the_pass_is_received():
+    fig, ax = plt.subplots()
+    plot = render.FramePlot(ax, make_frame(holder=None, pass_target=1))
+    assert len(visible(ax, "pass")) == 1
+    plot.update(make_frame(holder=1))
+    assert visible(ax, "pass") == []
+    assert len(visible(ax, "holder")) == 1
+    with pytest.raises(ValueError, match="frame must have 3 keepers and 2 takers, got 4 and 3"):
+        plot.update(make_frame(4, 3))
+
+
+def test_no_kickable_circles_or_labels_when_turned_off():
+    ax = render.draw_frame(make_frame(), kickable=False, labels="none", title=False)
+    assert visible(ax, "keeper-kickable") == [] and visible(ax, "taker-kickable") == []
+    assert visible(ax, "keeper-label") == []
+    assert ax.get_title() == ""
+
+
+def test_state_labels_follow_the_state_variable_order():
+    keepers = np.array([[5.0, 5.0], [0.0, 0.0], [1.0, 0.0], [-8.0, 0.0]])
+    takers = np.array([[9.0, 0.0], [0.0, 2.0]])
+    f = StandInFrame(keepers, takers, np.array([0.3, 0.0]), np.zeros(2), np.zeros(4), np.zeros(2),
+                     holder=1, pass_target=None)
+    korder, torder = render.state_order(f)
+    assert korder.tolist() == [1, 2, 0, 3]  # K1 = holder, then by distance to K1
+    assert torder.tolist() == [1, 0]
+    klab, tlab = render.player_labels(f, "state")
+    assert klab == ["K3", "K1", "K2", "K4"] and tlab == ["T2", "T1"]
+    assert render.player_labels(f, "physical") == (["k0", "k1", "k2", "k3"], ["t0", "t1"])
+    ax = render.draw_frame(f)
+    assert sorted(t.get_text() for t in visible(ax, "keeper-label")) == ["K1", "K2", "K3", "K4"]
+    # nobody holding: K1 is the keeper closest to the ball
+    loose = StandInFrame(keepers, takers, np.array([-7.5, 0.0]), np.zeros(2), np.zeros(4),
+                         np.zeros(2), holder=None, pass_target=None)
+    assert render.state_order(loose)[0][0] == 3
+    with pytest.raises(ValueError, match="labels must be one of"):
+        render.player_labels(f, "K")
+
+
+def test_caption_names_time_holder_and_pass():
+    assert render.frame_caption(make_frame(holder=0, cycle=37)) == "episode 0 | cycle 37 (3.7 s) | K1 holds the ball"
+    cap = render.frame_caption(make_frame(holder=None, pass_target=2), labels="physical")
+    assert cap.endswith("pass to k2")
+
+
+def test_draw_trails_draws_one_path_per_player_and_the_ball():
+    frames = [make_frame(shift=0.1 * k) for k in range(5)]
+    ax = render.draw_trails(frames)
+    assert len(visible(ax, "keeper-trail")) == 3
+    assert len(visible(ax, "taker-trail")) == 2
+    assert len(visible(ax, "ball-trail")) == 1
+    with pytest.raises(ValueError, match="frames must hold at least 1 frame, got 0"):
+        render.draw_trails([])
+
+
+def test_save_gif_writes_one_gif_frame_per_frame(tmp_path):
+    from PIL import Image
+
+    frames = [make_frame(holder=None if k % 3 else 0, pass_target=1 if k % 3 else None,
+                         cycle=k, shift=0.3 * k) for k in range(6)]
+    path = render.save_gif(frames, tmp_path / "episode.gif", fps=10, dpi=40)
+    with Image.open(path) as im:
+        assert im.format == "GIF"
+        assert im.n_frames == len(frames)
+        assert im.info.get("duration") == 100  # ms per frame at 10 fps
+    # an animation object is accepted too
+    path2 = render.save_gif(render.animate(frames[:3], dpi=40), tmp_path / "a.gif", fps=5)
+    with Image.open(path2) as im:
+        assert im.n_frames == 3
+
+
+def test_to_jshtml_embeds_every_frame():
+    frames = [make_frame(cycle=k, shift=0.2 * k) for k in range(4)]
+    html = render.to_jshtml(render.animate(frames, dpi=30))
+    text = getattr(html, "data", html)
+    assert "<script" in text and text.count("data:image/png;base64") == len(frames)
+
+
+def test_animate_validates_its_input():
+    with pytest.raises(ValueError, match="frames must hold at least 1 frame, got 0"):
+        render.animate([])
+    with pytest.raises(ValueError, match="captions must have one entry per frame"):
+        render.animate([make_frame()], captions=["a", "b"])
+
+
+def test_frame_png_is_a_png():
+    data = render.frame_png(make_frame(), dpi=30)
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+class FakeEnv:
+    """Just the stepping protocol: begin_episode, step_cycle, frame; ends after 5 cycles."""
+
+    def __init__(self) -> None:
+        self.cycle = 0
+
+    def begin_episode(self, agents) -> None:
+        self.cycle = 0
+
+    def step_cycle(self) -> bool:
+        self.cycle += 1
+        return self.cycle >= 5
+
+    def frame(self) -> StandInFrame:
+        return make_frame(cycle=self.cycle)
+
+
+def test_record_episode_follows_the_stepping_protocol():
+    frames = render.record_episode(FakeEnv(), agents=None)
+    assert [f.cycle for f in frames] == [0, 1, 2, 3, 4, 5]
+    assert [f.cycle for f in render.record_episode(FakeEnv(), None, every=2)] == [0, 2, 4, 5]
+    assert [f.cycle for f in render.record_episode(FakeEnv(), None, max_cycles=3)] == [0, 1, 2, 3]
+
+
+def test_watch_widget_builds_with_a_stand_in_recorder():
+    pytest.importorskip("ipywidgets")
+    calls = []
+
+    def record(task, field, policy, seed, max_cycles):
+        calls.append((task, field, policy, seed, max_cycles))
+        return [make_frame(cycle=k, shift=0.2 * k) for k in range(4)]
+
+    try:
+        panel = render.watch_widget(record=record, max_cycles=50)
+    except ModuleNotFoundError as exc:  # the simulator's policies are not there yet
+        pytest.skip(f"simulator not available: {exc}")
+    assert calls == [("3v2", 25.0, "hand-coded", 0, 50)]
+    assert panel.children  # controls, player, image, status
+
+
+# --------------------------------------------------------------------------- the real simulator
+def _env_or_skip():
+    try:
+        from keepaway_lite.keepaway.config import KeepawayConfig
+        from keepaway_lite.keepaway.env import KeepawayEnv
+        from keepaway_lite.keepaway.policies import make_policy
+    except ImportError as exc:
+        pytest.skip(f"simulator not available: {exc}")
+    return KeepawayConfig, KeepawayEnv, make_policy
+
+
+def _record(seed: int):
+    KeepawayConfig, KeepawayEnv, make_policy = _env_or_skip()
+    config = KeepawayConfig.for_task("3v2", field=25)
+    env = KeepawayEnv(config, seed=seed)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    agents = [make_policy("random", config.n_keepers, rng) for _ in range(config.n_keepers)]
+    return env, render.record_episode(env, agents, max_cycles=3000)
+
+
+def test_record_episode_on_the_simulator_ends_with_the_episode_end():
+    env, frames = _record(seed=3)
+    last = frames[-1]
+    assert len(frames) == last.cycle + 1
+    half_l, half_w = last.field_length / 2, last.field_width / 2
+    out = abs(last.ball[0]) >= half_l or abs(last.ball[1]) >= half_w
+    # the episode ended: the ball is out, or a taker is within kickable distance
+    d_taker = np.hypot(*(np.asarray(last.takers) - np.asarray(last.ball)).T).min()
+    assert out or d_taker <= render.KICKABLE_RADIUS + 1e-6
+    assert all(f.episode == frames[0].episode for f in frames)
+    ax = render.draw_frame(last)
+    assert len(visible(ax, "keeper")) == 3 and len(visible(ax, "taker")) == 2
+
+
+def test_record_episode_same_seed_same_frames():
+    _, a = _record(seed=11)
+    _, b = _record(seed=11)
+    assert len(a) == len(b)
+    for fa, fb in zip(a, b):
+        np.testing.assert_array_equal(fa.keepers, fb.keepers)
+        np.testing.assert_array_equal(fa.takers, fb.takers)
+        np.testing.assert_array_equal(fa.ball, fb.ball)
+        assert (fa.holder, fa.pass_target, fa.cycle) == (fb.holder, fb.pass_target, fb.cycle)
+
+
+def test_segments_finds_runs_of_hold_pass_and_loose():
+    kinds = ["loose", "loose", "hold", "hold", "pass", "pass", "pass", "hold", "loose"]
+    frames = [make_frame(holder=0 if k == "hold" else None, pass_target=1 if k == "pass" else None)
+              for k in kinds]
+    assert render.segments(frames, "hold") == [(2, 4), (7, 8)]
+    assert render.segments(frames, "pass") == [(4, 7)]
+    assert render.segments(frames, "loose") == [(0, 2), (8, 9)]
+    with pytest.raises(ValueError, match="what must be one of"):
+        render.segments(frames, "kick")
+
+
+def test_record_episode_runs_setup_after_begin_episode():
+    env = FakeEnv()
+    seen = []
+    frames = render.record_episode(env, None, setup=lambda e: seen.append(e.cycle), max_cycles=2)
+    assert seen == [0] and len(frames) == 3

@@ -1,0 +1,301 @@
+"""Tests for keepaway_lite.reuse: pi-reuse, the learning agent, PRQ-Learning, PLPR."""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from keepaway_lite.learners import QLearner, TabularPolicy
+from keepaway_lite.mdp import Domain, run_episode
+from keepaway_lite.reuse import (
+    EpsilonGreedy, Greedy, LearningAgent, PiReuse, PiReuseParams, PolicyLibrary, PRQAgent, PRQParams,
+    build_library, plpr_should_add, psi_at, running_mean, selection_probabilities, softmax,
+)
+
+DOMAIN = Domain("ring", 3, n_states=8)
+OTHER = Domain("ring", 2, n_states=8)
+
+
+class RingTask:
+    """8 states on a ring; action 0 steps forward, 1 back, 2 stays. Reward 1 at state 5 (terminal)
+    when ``terminal`` else reward 0 forever: episodes then last exactly H steps."""
+
+    domain = DOMAIN
+
+    def __init__(self, horizon=10, gamma=0.9, terminal=True):
+        self.horizon, self.gamma, self.terminal = horizon, gamma, terminal
+
+    def reset(self, rng):
+        return int(rng.integers(8))
+
+    def step(self, s, a, rng):
+        t = (s + (1, -1, 0)[a]) % 8
+        if self.terminal and t == 5:
+            return t, 1.0, True
+        return t, 0.0, False
+
+
+def const_policy(action, domain=DOMAIN):
+    return TabularPolicy(domain, np.full(8, action))
+
+
+# -- pi-reuse ------------------------------------------------------------------
+
+def test_psi_decays_per_decision():
+    assert psi_at(1, 0.8, 0.9) == 0.8 and psi_at(3, 0.8, 0.9) == pytest.approx(0.8 * 0.81)
+
+
+@pytest.mark.parametrize("psi, v", [(1.0, 0.95), (0.8, 0.8)])
+def test_past_fraction_matches_psi_v_power(psi, v):
+    """Fraction of past-policy actions at decision h = psi v^(h-1), within 4 binomial sigmas
+    (N = 3000 episodes per h; a wrong exponent, e.g. v^h, is off by >= 10 sigmas at h = 1)."""
+    task = RingTask(horizon=12, terminal=False)
+    learner = QLearner.for_task(task)
+    rng = np.random.default_rng(11)
+    agent = LearningAgent(learner, PiReuse(const_policy(2), psi, v), rng)
+    n = 3000
+    for _ in range(n):
+        run_episode(task, agent, rng)
+    sources = np.array([r.sources for r in agent.history])  # (n, 12)
+    assert sources.shape == (n, 12)
+    for h in range(1, 13):
+        p = psi * v ** (h - 1)
+        frac = np.mean(sources[:, h - 1] == "past")
+        tol = 4 * np.sqrt(max(p * (1 - p), 1e-12) / n) + 1e-12
+        assert abs(frac - p) <= tol, (h, frac, p)
+        # inside pi-reuse p_greedy = 1 - psi_h: among the other decisions, greedy w.p. 1 - psi_h
+        rest = sources[:, h - 1][sources[:, h - 1] != "past"]
+        if rest.size > 200:
+            g = np.mean(rest == "greedy")
+            assert abs(g - (1 - p)) <= 4 * np.sqrt(max(p * (1 - p), 1e-12) / rest.size) + 1e-12
+
+
+def test_past_actions_come_from_the_past_policy():
+    task = RingTask(horizon=5, terminal=False)
+    rng = np.random.default_rng(0)
+    agent = LearningAgent(QLearner.for_task(task), PiReuse(const_policy(2), 1.0, 1.0), rng)
+    acts = []
+    s = task.reset(rng)
+    acts.append(agent.start(s))
+    for _ in range(4):
+        acts.append(agent.step(0.0, s))
+    agent.end(0.0, s)
+    assert acts == [2] * 5 and agent.history[-1].sources == ("past",) * 5
+
+
+@pytest.mark.parametrize("kwargs, msg", [
+    ({"psi": 1.2}, r"psi must be in \[0, 1\], got 1.2"),
+    ({"psi": -0.1}, r"psi must be in \[0, 1\], got -0.1"),
+    ({"v": 0.0}, r"v must be in \(0, 1\], got 0"),
+    ({"v": 1.5}, r"v must be in \(0, 1\], got 1.5"),
+])
+def test_bad_psi_v(kwargs, msg):
+    with pytest.raises(ValueError, match=msg):
+        PiReuseParams(**kwargs)
+    with pytest.raises(ValueError, match=msg):
+        PiReuse(const_policy(0), **kwargs)
+    with pytest.raises(ValueError, match=msg):
+        PRQAgent(QLearner(DOMAIN, 0.9), [], np.random.default_rng(0), **kwargs)
+
+
+def test_bad_delta_and_tau_step():
+    with pytest.raises(ValueError, match=r"delta must be in \[0, 1\], got 1.1"):
+        plpr_should_add([0.1], 0.2, 1.1)
+    with pytest.raises(ValueError, match=r"delta must be in \[0, 1\], got -0.5"):
+        build_library([RingTask()], QLearner.for_task, 1, np.random.default_rng(0), delta=-0.5)
+    with pytest.raises(ValueError, match=r"tau_step must be in \[0, inf\), got -1"):
+        PRQParams(tau_step=-1)
+
+
+def test_policy_of_another_domain_is_refused():
+    foreign = const_policy(0, OTHER)
+    learner = QLearner(DOMAIN, 0.9)
+    rng = np.random.default_rng(0)
+    for make in (
+        lambda: PiReuse(foreign, domain=DOMAIN),
+        lambda: LearningAgent(learner, PiReuse(foreign), rng),
+        lambda: PRQAgent(learner, [foreign], rng),
+    ):
+        with pytest.raises(ValueError) as e:
+            make()
+        msg = str(e.value)
+        assert "must be a policy of the learner's domain 'ring'" in msg and "map it first" in msg
+
+
+# -- the learning agent ----------------------------------------------------------
+
+class FakeLearner:
+    """Records the order of calls; on_policy configurable."""
+
+    def __init__(self, on_policy):
+        self.domain = DOMAIN
+        self.n_actions = 3
+        self.on_policy = on_policy
+        self.gamma = 1.0
+        self.log = []
+
+    def q_values(self, s):
+        self.log.append(("q", s))
+        return np.array([0.0, 1.0, 0.0])
+
+    def begin_episode(self):
+        self.log.append(("begin",))
+
+    def update(self, s, a, r, s2, a2):
+        self.log.append(("update", s, a, r, s2, a2))
+
+    def greedy_policy(self):
+        return const_policy(1)
+
+
+def test_off_policy_updates_then_chooses():
+    learner = FakeLearner(False)
+    agent = LearningAgent(learner, Greedy(), np.random.default_rng(0))
+    agent.start(0)
+    agent.step(2.0, 3)
+    assert learner.log == [("begin",), ("q", 0), ("update", 0, 1, 2.0, 3, None), ("q", 3)]
+
+
+def test_on_policy_chooses_then_updates_with_the_next_action():
+    learner = FakeLearner(True)
+    agent = LearningAgent(learner, Greedy(), np.random.default_rng(0))
+    agent.start(0)
+    a = agent.step(2.0, 3)
+    agent.end(1.5, 4)  # cut at the horizon: bootstrap state given
+    agent.start(0)
+    agent.end(0.5)  # terminal
+    assert learner.log[:4] == [("begin",), ("q", 0), ("q", 3), ("update", 0, 1, 2.0, 3, a)]
+    assert learner.log[4] == ("update", 3, a, 1.5, 4, None)
+    assert learner.log[-1] == ("update", 0, 1, 0.5, None, None)
+
+
+def test_smdp_return_counts_own_decisions():
+    """Keepaway-like: rewards are seconds between this agent's decisions; gamma = 1 -> the sum."""
+    agent = LearningAgent(FakeLearner(True), Greedy(), np.random.default_rng(0), gamma=0.5)
+    agent.start(0)
+    agent.step(2.0, 1)
+    agent.end(4.0)
+    rec = agent.history[-1]
+    assert rec.decisions == 2 and rec.undiscounted_return == 6.0
+    assert rec.discounted_return == pytest.approx(2.0 + 0.5 * 4.0)
+
+
+def test_epsilon_greedy_schedule_per_episode():
+    strat = EpsilonGreedy(lambda k: min(1.0, 0.25 * k))
+    agent = LearningAgent(FakeLearner(False), strat, np.random.default_rng(0))
+    seen = []
+    for _ in range(6):
+        agent.start(0)
+        seen.append(strat.p_greedy)
+        agent.end(0.0)
+    assert seen == [0.0, 0.25, 0.5, 0.75, 1.0, 1.0]
+    with pytest.raises(ValueError, match=r"p_greedy must be in \[0, 1\], got 2"):
+        EpsilonGreedy(2.0)
+
+
+# -- PRQ-Learning ---------------------------------------------------------------------
+
+def test_softmax_stable_at_large_tau_w():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning would fail the test
+        with np.errstate(all="raise"):
+            p = selection_probabilities(np.array([0.0, 900.0, 899.0]), 1e6)  # tau W = 9e8
+            assert np.all(np.isfinite(p)) and p.sum() == pytest.approx(1.0) and p[1] == pytest.approx(1.0)
+            p = softmax(np.array([1000.0, 1000.0]))
+            assert p == pytest.approx([0.5, 0.5])
+    with pytest.raises(ValueError, match="finite"):
+        softmax(np.array([np.nan, 0.0]))
+
+
+def run_prq(seed, episodes=300, tau0=0.0, tau_step=0.05, library=None):
+    task = RingTask(horizon=10)
+    learner = QLearner.for_task(task)
+    rng = np.random.default_rng(seed)
+    lib = library if library is not None else PolicyLibrary([const_policy(0), const_policy(1)], ["fwd", "back"])
+    agent = PRQAgent(learner, lib, rng, tau0=tau0, tau_step=tau_step)
+    for _ in range(episodes):
+        run_episode(task, agent, rng)
+    return agent, learner
+
+
+def test_prq_w_is_running_mean_of_returns_per_policy():
+    agent, _ = run_prq(0)
+    h = agent.history_arrays()
+    assert len(agent.history) == 300 and h["probabilities"].shape == (300, 3)
+    assert np.allclose(h["probabilities"].sum(axis=1), 1.0)
+    for j in range(3):
+        used = h["chosen"] == j
+        assert agent.counts[j] == used.sum()
+        expected = h["ret"][used].mean() if used.any() else 0.0
+        assert agent.w[j] == pytest.approx(expected, abs=1e-12)
+        # and step by step: the recorded W_j after each of its episodes is the mean so far
+        rets = h["ret"][used]
+        assert np.allclose(h["w"][used, j], np.cumsum(rets) / np.arange(1, rets.size + 1))
+    assert running_mean(0.5, 3, 1.0) == pytest.approx(0.625)
+
+
+def test_prq_tau_grows_as_configured_and_first_choice_uniform():
+    agent, _ = run_prq(1, episodes=50, tau0=0.5, tau_step=0.2)
+    h = agent.history_arrays()
+    assert h["tau"] == pytest.approx(0.5 + 0.2 * np.arange(50))
+    assert agent.tau == pytest.approx(0.5 + 0.2 * 50)
+    assert h["probabilities"][0] == pytest.approx([1 / 3] * 3)  # all W = 0
+
+
+def test_prq_no_overflow_with_huge_tau():
+    with np.errstate(over="raise", invalid="raise"):
+        agent, _ = run_prq(2, episodes=100, tau0=1e8, tau_step=1e8)
+    assert np.all(np.isfinite(agent.history_arrays()["probabilities"]))
+
+
+def test_prq_finds_the_useful_policy():
+    """On the ring, 'forward' reaches the goal from anywhere; 'back' too but 'stay' never does."""
+    lib = PolicyLibrary([const_policy(2), const_policy(0)], ["stay", "fwd"])
+    agent, _ = run_prq(3, episodes=200, library=lib)
+    assert agent.w[2] > agent.w[1] and agent.counts[2] > agent.counts[1]
+
+
+def test_prq_is_generic_over_on_policy_learners():
+    learner = FakeLearner(True)
+    agent = PRQAgent(learner, [const_policy(0)], np.random.default_rng(0))
+    task = RingTask(horizon=3)
+    for _ in range(5):
+        run_episode(task, agent, np.random.default_rng(1))
+    assert len(agent.history) == 5
+
+
+def test_same_seed_same_curves_bit_for_bit():
+    a1, l1 = run_prq(5)
+    a2, l2 = run_prq(5)
+    assert np.array_equal(a1.returns, a2.returns) and np.array_equal(l1.q, l2.q)
+    assert np.array_equal(a1.history_arrays()["probabilities"], a2.history_arrays()["probabilities"])
+    a3, _ = run_prq(6)
+    assert not np.array_equal(a1.returns, a3.returns)
+
+
+# -- PLPR ----------------------------------------------------------------------------------
+
+def buggy_should_add(w_past, w_new, delta):
+    """The known bug: the new task's own W in the max, so nothing is ever added."""
+    return max(list(w_past) + [w_new]) < delta * w_new
+
+
+def test_plpr_rule():
+    assert plpr_should_add([], 0.3, 0.9)  # empty library: add
+    assert plpr_should_add([0.1, 0.2], 0.5, 0.9)  # 0.2 < 0.45: no past policy is 0.9-similar
+    assert not plpr_should_add([0.1, 0.46], 0.5, 0.9)  # 0.46 >= 0.45: one is similar
+    assert not plpr_should_add([0.1], 0.5, 0.0)  # delta = 0 never adds
+    # a version including W_new in the max would never add:
+    assert not buggy_should_add([0.1, 0.2], 0.5, 0.9)
+
+
+def test_build_library_follows_plpr():
+    tasks = [RingTask(horizon=10), RingTask(horizon=10), RingTask(horizon=10)]
+    lib, steps = build_library(tasks, QLearner.for_task, 60, np.random.default_rng(0), delta=0.9)
+    assert steps[0].added and steps[0].library_size == 1  # the buggy rule would fail here
+    for st in steps:
+        assert st.added == plpr_should_add(st.w[1:], st.w[0], 0.9)
+    assert len(lib) == sum(st.added for st in steps) == steps[-1].library_size
+    lib0, steps0 = build_library(tasks, QLearner.for_task, 60, np.random.default_rng(0), delta=0.0)
+    assert len(lib0) == 1  # only the first task (empty library) with delta = 0
