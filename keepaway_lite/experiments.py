@@ -708,6 +708,7 @@ def _cmd_learn(args: argparse.Namespace) -> int:
         "cycles": outcome.cycles, "turnover_fraction": outcome.turnovers / max(1, len(c)),
         "reuse": [str(r) for r in args.reuse], "params": asdict(params),
         "metrics": transfer_metrics(c, windows), "wall_seconds": time.perf_counter() - t0,
+        "cycles_per_second": outcome.cycles / max(1e-9, time.perf_counter() - t0),
         "out": str(out),
     }
     m = result["metrics"]
