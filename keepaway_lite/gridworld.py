@@ -299,8 +299,7 @@ class GoalTask:
         V <- R_Pi + gamma P_Pi V on the sparse outcome table until the change is below ``tol``."""
         n = self.domain.n_states
         idx = np.arange(n)
-        actions = np.asarray(getattr(policy, "actions", None) if hasattr(policy, "actions")
-                             else [int(policy(int(s))) for s in idx], dtype=int)
+        actions = np.array([int(policy(int(s))) for s in idx], dtype=int)
         p = np.asarray(noise_offset_probabilities(self.world.params.noise))
         weights = np.outer(p, p).ravel()  # (9,)
         nxt = self.world._outcomes[idx, actions].reshape(n, 9)  # (S, 9)

@@ -249,6 +249,7 @@ class LearningAgent:
         self._strategy = strategy
 
     def _reset_episode(self) -> None:
+        self.active = False
         self.h = 0
         self.sources: list[str] = []
         self._ret = 0.0
@@ -271,11 +272,17 @@ class LearningAgent:
 
     def start(self, state: State) -> int:
         self._reset_episode()
+        self.active = True
         self.learner.begin_episode()
         self.strategy.begin_episode()
         return self._choose(state)
 
+    def _check_active(self, call: str) -> None:
+        if not self.active:
+            raise RuntimeError(f"{call}() called outside an episode: call start(state) first")
+
     def step(self, reward: float, state: State) -> int:
+        self._check_active("step")
         self._accrue(reward)
         s, a = self._state, self._action
         if self.learner.on_policy:
@@ -286,9 +293,10 @@ class LearningAgent:
         return self._choose(state)
 
     def end(self, reward: float, state: State | None = None) -> None:
+        self._check_active("end")
         self._accrue(reward)
-        if self.h > 0:
-            self.learner.update(self._state, self._action, reward, state, None)
+        self.learner.update(self._state, self._action, reward, state, None)
+        self.active = False
         self.history.append(EpisodeRecord(self._ret, self._undiscounted, self.h, tuple(self.sources)))
 
     @property

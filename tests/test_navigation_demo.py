@@ -52,3 +52,39 @@ def test_cli_json(tmp_path, capsys, monkeypatch):
     assert summary["seed"] == 1 and summary["fast"] is True and summary["episodes"] == TINY.episodes
     rc = cli.main(["navigation", "--out", str(tmp_path), "--seed", "1", "--fast"])
     assert rc == 0 and "PRQ" in capsys.readouterr().out
+
+
+# -- keepaway_lite.plots (used by the demo; move to tests/test_plots.py if that file is created) --
+
+def test_moving_average_and_band():
+    from keepaway_lite.plots import Z95, common_grid, mean_and_band, moving_average
+
+    assert moving_average([1.0, 3.0, 5.0, 7.0], 2) == pytest.approx([1.0, 2.0, 4.0, 6.0])
+    assert moving_average(np.array([[1.0, 3.0], [2.0, 2.0]]), 5) == pytest.approx(np.array([[1.0, 2.0], [2.0, 2.0]]))
+    runs = np.array([[0.0, 1.0], [2.0, 3.0]])
+    mean, lo, hi = mean_and_band(runs)
+    half = Z95 * np.std(runs, axis=0, ddof=1) / np.sqrt(2)
+    assert mean == pytest.approx([1.0, 2.0]) and hi - mean == pytest.approx(half) and mean - lo == pytest.approx(half)
+    m1, lo1, hi1 = mean_and_band([[1.0, 2.0]])
+    assert np.array_equal(lo1, m1) and np.array_equal(hi1, m1)  # one run: no band
+    grid, vals = common_grid([np.array([0.0, 1.0, 2.0]), np.array([0.5, 3.0])],
+                             [np.array([0.0, 1.0, 2.0]), np.array([0.5, 3.0])], n_points=3)
+    assert grid == pytest.approx([0.5, 1.25, 2.0]) and vals == pytest.approx(np.array([grid, grid]))
+    with pytest.raises(ValueError, match=r"window must be in \[1, inf\), got 0"):
+        moving_average([1.0], 0)
+
+
+def test_plot_curves_draws_and_checks_lengths():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from keepaway_lite.plots import plot_curves
+
+    fig, ax = plt.subplots()
+    plot_curves(ax, [1, 2, 3], {"a": [[0, 1, 2], [1, 2, 3]], "b": [0, 0, 1]}, window=2, xlabel="x")
+    assert len(ax.lines) == 2 and ax.get_xlabel() == "x"
+    with pytest.raises(ValueError, match="must have 3 points per run"):
+        plot_curves(ax, [1, 2, 3], {"c": [[0, 1]]})
+    plt.close(fig)

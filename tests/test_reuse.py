@@ -170,6 +170,19 @@ def test_on_policy_chooses_then_updates_with_the_next_action():
     assert learner.log[-1] == ("update", 0, 1, 0.5, None, None)
 
 
+def test_step_or_end_outside_an_episode_raises():
+    agent = LearningAgent(FakeLearner(False), Greedy(), np.random.default_rng(0))
+    with pytest.raises(RuntimeError, match="start"):
+        agent.end(0.0)
+    agent.start(0)
+    agent.end(1.0)
+    with pytest.raises(RuntimeError, match="start"):
+        agent.end(1.0)  # a second end would count the episode twice
+    with pytest.raises(RuntimeError, match="start"):
+        agent.step(1.0, 2)
+    assert len(agent.history) == 1
+
+
 def test_smdp_return_counts_own_decisions():
     """Keepaway-like: rewards are seconds between this agent's decisions; gamma = 1 -> the sum."""
     agent = LearningAgent(FakeLearner(True), Greedy(), np.random.default_rng(0), gamma=0.5)
