@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-fast notebooks bench clean-venv strip
+.PHONY: run test test-fast notebooks bench clean-venv strip notebook-outputs
 
 $(STAMP): environment.txt pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -35,9 +35,14 @@ bench: $(STAMP)
 	$(PY) -m keepaway_lite bench --task 3v2 --policy hand-coded --cycles 20000
 	$(PY) -m keepaway_lite bench --task 5v4 --policy hand-coded --cycles 20000
 
-## Strip notebook outputs before committing.
+## Before committing notebooks: run them at smoke size and keep only the outputs
+## nbval compares (cells marked # NBVAL_CHECK_OUTPUT); every other output is removed.
+notebook-outputs: $(STAMP)
+	$(PY) tools/refresh_notebooks.py notebooks/*.ipynb
+
+## Remove every notebook output.
 strip: $(STAMP)
-	$(VENV)/bin/jupyter nbconvert --clear-output --inplace notebooks/*.ipynb
+	$(PY) tools/refresh_notebooks.py --strip notebooks/*.ipynb
 
 clean-venv:
 	rm -rf $(VENV)
