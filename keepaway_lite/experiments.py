@@ -106,6 +106,14 @@ class Profile:
     thresholds: tuple[tuple[str, float], ...]
     """Time-to-threshold level per task, seconds."""
 
+    @classmethod
+    def from_dict(cls, d: TMapping[str, Any]) -> "Profile":
+        """The profile recorded in a ``metrics.json`` (``metrics["profile_spec"]``)."""
+        tup = lambda pairs: tuple((str(k), float(v)) for k, v in pairs)  # noqa: E731
+        return cls(name=str(d["name"]), hours=tup(d["hours"]), seeds=int(d["seeds"]),
+                   bin_hours=float(d["bin_hours"]), jump_hours=float(d["jump_hours"]),
+                   final_hours=float(d["final_hours"]), thresholds=tup(d["thresholds"]))
+
     def hours_for(self, task: str) -> float:
         return dict(self.hours)[task]
 
@@ -591,12 +599,16 @@ def reproduce(
     params: LearnParams = LearnParams(),
     baseline_episodes: int = 300,
     progress: bool = True,
+    keep_policies: str = "all",
 ) -> dict[str, Any]:
     """Run Table 5's protocol (resumable), then write the figures and metrics.
 
     Writes ``OUT/trials/...``, ``OUT/figure_<task>.png``, ``OUT/metrics.json``
-    and ``OUT/metrics.md``; returns the metrics dictionary.
+    and ``OUT/metrics.md``; returns the metrics dictionary. With
+    ``keep_policies="reused"`` the policy files no later trial reuses (4v3
+    scratch, 5v4) are deleted at the end, as for the copy kept in ``data/``.
     """
+    check_choice("keep_policies", keep_policies, ("all", "reused"))
     prof = PROFILES[check_choice("profile", profile, tuple(PROFILES))] if isinstance(profile, str) else profile
     if seeds is None:
         seeds = prof.seeds
@@ -611,12 +623,29 @@ def reproduce(
     metrics = summarise(out, prof, trials)
     metrics["baselines"] = baselines
     metrics["seeds"] = seed_list
+    metrics["profile_spec"] = asdict(prof)
+    metrics["params"] = asdict(params)
     metrics["wall_seconds_this_run"] = time.perf_counter() - t0
     metrics["trial_wall_seconds"] = {k: s.get("wall_seconds") for k, s in summaries.items()}
     write_figures(out, prof, trials, baselines)
     (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=1, allow_nan=False))
     (out / "metrics.md").write_text(metrics_table(metrics) + "\n")
+    if keep_policies == "reused":
+        prune_policies(out, trials)
     return metrics
+
+
+def prune_policies(out: str | Path, trials: Sequence[TrialSpec]) -> list[Path]:
+    """Delete the policy files of the trials no other trial reuses; return what was deleted."""
+    reused = {d for t in trials for d in t.dependencies}
+    gone = []
+    for t in trials:
+        if t.key in reused:
+            continue
+        for p in sorted(trial_dir(out, t.key).glob("keeper*.*")):
+            p.unlink()
+            gone.append(p)
+    return gone
 
 
 def write_figures(out: Path, prof: Profile, trials: Sequence[TrialSpec], baselines: TMapping[str, Any]) -> list[Path]:
@@ -668,7 +697,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     metrics = reproduce(
         profile=args.profile, seeds=args.seeds, workers=args.workers, out_dir=args.out,
         scheduler=args.scheduler, params=params, baseline_episodes=args.baseline_episodes,
-        progress=not args.no_progress,
+        progress=not args.no_progress, keep_policies=args.keep_policies,
     )
     _print_result(metrics, args.json, metrics_table(metrics) + f"\n\nfigures and metrics in {args.out}/")
     return 0
@@ -685,6 +714,8 @@ def _add_reproduce(sub: Any) -> None:
     p.add_argument("--out", default="results", help="output directory (finished trials there are kept and skipped)")
     p.add_argument("--baseline-episodes", type=int, default=300, help="episodes per baseline policy and task")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--keep-policies", default="all", choices=("all", "reused"),
+                   help="'reused': at the end delete the policies no later trial reuses (as in data/)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--field", type=float, default=25.0, help="side of the square play region, m")
     add_dataclass_arguments(p, LearnParams, skip=("field_size",))

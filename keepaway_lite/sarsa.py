@@ -433,7 +433,7 @@ def save_policy(
     try:
         with tempfile.NamedTemporaryFile(dir=npz_path.parent, suffix=".npz.tmp", delete=False) as f:
             tmp_npz = Path(f.name)
-            np.savez(f, weights=np.asarray(policy.weights, dtype=np.float64))
+            np.savez_compressed(f, weights=np.asarray(policy.weights, dtype=np.float64))
         meta["npz_sha256"] = _sha256(tmp_npz)
         with tempfile.NamedTemporaryFile("w", dir=npz_path.parent, suffix=".json.tmp", delete=False) as f:
             tmp_json = Path(f.name)

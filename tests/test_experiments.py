@@ -99,6 +99,7 @@ def test_reproduce_writes_figures_metrics_and_strict_json(tmp_path):
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert set(doc["arms"]) == {"3v2/scratch", "4v3/scratch", "4v3/reuse", "5v4/scratch", "5v4/reuse"}
     assert set(doc["baselines"]["4v3"]) == {"random", "pass-k2"}
+    assert ex.Profile.from_dict(doc["profile_spec"]) == TINY
     assert "| 4v3 | reuse |" in ex.metrics_table(m)
 
 
