@@ -49,14 +49,18 @@ def test_domain() -> None:
 
 
 class Recorder:
-    """An agent that passes to K2 and records the protocol calls."""
+    """An agent that passes to K2 and records the protocol calls (and the start cycle)."""
 
-    def __init__(self) -> None:
+    def __init__(self, env: KeepawayEnv | None = None) -> None:
         self.calls: list[tuple[str, float]] = []
+        self.env = env
+        self.start_cycle = -1
 
     def start(self, state: np.ndarray) -> int:
         assert state.shape == (13,) and np.all(np.isfinite(state))
         self.calls.append(("start", 0.0))
+        if self.env is not None:
+            self.start_cycle = self.env.frame().cycle
         return 1
 
     def step(self, reward: float, state: np.ndarray) -> int:
@@ -69,11 +73,12 @@ class Recorder:
 
 def test_agent_protocol_rewards_and_multi_kick_passes() -> None:
     """start first, then steps, one end per episode for each keeper that decided;
-    rewards are positive multiples of 0.1 s and sum to at most the duration (1e-9).
-    Passes take several kicks without a decision: decisions < cycles with a holder."""
+    rewards are positive multiples of 0.1 s and add up to the time from the keeper's
+    first decision to the end (1e-9). Passes take several kicks without a decision:
+    decisions < cycles with a holder."""
     cfg = KeepawayConfig()
     env = KeepawayEnv(cfg, seed=2)
-    agents = [Recorder() for _ in range(3)]
+    agents = [Recorder(env) for _ in range(3)]
     held = 0
     decisions = 0
     for _ in range(10):
@@ -96,7 +101,7 @@ def test_agent_protocol_rewards_and_multi_kick_passes() -> None:
             rewards = [r for k, r in a.calls if k != "start"]
             assert all(r > 0 for r in rewards)
             assert all(abs(r * 10 - round(r * 10)) < 1e-9 for r in rewards)
-            assert sum(rewards) <= log.seconds + 1e-9
+            assert sum(rewards) == pytest.approx(log.seconds - a.start_cycle / 10, abs=1e-9)
         decisions += sum(log.decisions)
     assert 0 < decisions < held
 
@@ -164,3 +169,18 @@ def test_for_task_and_parse() -> None:
     assert c.task == "4v3" and c.field_name == "20x20"
     with pytest.raises(ValueError, match="task"):
         parse_task("three v two")
+
+
+def test_cli_baselines_and_bench_json(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from keepaway_lite.cli import main
+
+    assert main(["baselines", "--task", "3v2", "--policy", "hold", "--episodes", "5", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["episodes"] == 5 and r["policy"] == "hold" and r["mean_s"] > 0 and 0 <= r["turnover_fraction"] <= 1
+    assert main(["bench", "--task", "3v2", "--cycles", "300", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["cycles"] >= 300 and r["cycles_per_second"] > 0
+    assert main(["baselines", "--policy", "nope", "--episodes", "1"]) == 2
+    assert "policy must be one of" in capsys.readouterr().err

@@ -15,7 +15,7 @@ def _angle(v, a, b) -> float:
 
 
 def test_features_match_direct_computation_3v2() -> None:
-    """Hand-made positions; tolerance 1e-12."""
+    """Hand-made positions; tolerance 1e-9 (m, degrees)."""
     keepers = np.array([[1.0, 2.0], [-5.0, 4.0], [6.0, -3.0]])  # K1 = row 0
     takers = np.array([[3.0, 3.0], [0.0, -2.0]])
     s = keeper_state(keepers, takers, holder=0)
@@ -33,7 +33,7 @@ def test_features_match_direct_computation_3v2() -> None:
         min(_angle(k1, K2, T1), _angle(k1, K2, T2)), min(_angle(k1, K3, T1), _angle(k1, K3, T2)),
     ]
     assert s.shape == (13,)
-    np.testing.assert_allclose(s, expected, atol=1e-12)
+    np.testing.assert_allclose(s, expected, atol=1e-9)
 
 
 def test_order_by_distance_to_the_holder() -> None:

@@ -67,3 +67,26 @@ def test_random_play_is_sound(seed: int, task: str, field: float, p_bias: float,
         log = env.last_log
         assert log.cycles == n and log.ended_by in ("turnover", "out")
         cycles += n
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(3, 6), m=st.integers(3, 5))
+def test_most_open_keeper_matches_the_cone_definition(seed: int, n: int, m: int) -> None:
+    """The shared angle-form cone count agrees with WorldModel::getNrInSetInCone's
+    projection form (in_pass_cone) on random positions."""
+    from keepaway_lite.keepaway.skills import in_pass_cone
+
+    cfg = KeepawayConfig(n_keepers=n, n_takers=m)
+    env = KeepawayEnv(cfg, seed=seed)
+    rng = np.random.default_rng(seed)
+    players = [tuple(p) for p in rng.uniform(-12, 12, (n + m, 2))]
+    env.begin_episode([RandomActions(n, rng, 0, 0.0) for _ in range(n)])
+    env.place(players, players[0])
+    info = env._info
+    holder = info.fastest_keeper
+    fx, fy = players[holder]
+    counts = {k: sum(in_pass_cone(fx, fy, *players[k], *players[t], cfg.pass_cone_width)
+                     for t in range(n, n + m)) for k in range(n) if k != holder}
+    best = min(counts, key=lambda k: (counts[k], k))
+    got = env.skills.most_open_keeper(info)
+    assert counts[got] == counts[best]

@@ -29,7 +29,8 @@ def _env() -> tuple[KeepawayEnv, list]:
 
 
 def test_turnover_after_four_cycles_of_taker_possession() -> None:
-    """A taker on the ball, keepers 10+ m away: take_time 1, 2, 3, 4 -> 'turnover' at cycle 4."""
+    """A taker on the ball, keepers 10+ m away: take_time 1, 2, 3, 4, then 'turnover' declared
+    in the next cycle (rcssserver checks the counter before updating it)."""
     env, team = _env()
     env.begin_episode(team)
     env.place([(-10, -10), (10, -10), (10, 10), (0.0, 0.0), (8, 8)], (0.5, 0.0))
@@ -38,8 +39,8 @@ def test_turnover_after_four_cycles_of_taker_possession() -> None:
     while not done:
         done = env.step_cycle()
         counts.append(env.take_time)
-    assert counts == [1, 2, 3, 4]
-    assert env.last_log.ended_by == "turnover" and env.last_log.cycles == 4
+    assert counts == [1, 2, 3, 4, 4]
+    assert env.last_log.ended_by == "turnover" and env.last_log.cycles == 5
 
 
 def test_keeper_possession_resets_and_nobody_keeps_the_counter() -> None:

@@ -213,7 +213,14 @@ def test_watch_widget_builds_with_a_stand_in_recorder():
     except ModuleNotFoundError as exc:  # the simulator's policies are not there yet
         pytest.skip(f"simulator not available: {exc}")
     assert calls == [("3v2", 25.0, "hand-coded", 0, 50)]
-    assert panel.children  # controls, player, image, status
+    controls, player, image, status = panel.children
+    slider = player.children[1]
+    assert slider.max == 3
+    assert image.value[:8] == b"\x89PNG\r\n\x1a\n"
+    slider.value = 2  # drawing another frame
+    assert "4 frames" in status.value
+    with pytest.raises(ValueError, match="task must be one of"):
+        render.watch_widget(task="2v1", record=record)
 
 
 # --------------------------------------------------------------------------- the real simulator
@@ -278,3 +285,49 @@ def test_record_episode_runs_setup_after_begin_episode():
     seen = []
     frames = render.record_episode(env, None, setup=lambda e: seen.append(e.cycle), max_cycles=2)
     assert seen == [0] and len(frames) == 3
+
+
+def test_segments_split_when_the_pass_target_or_the_holder_changes():
+    frames = [make_frame(holder=None, pass_target=1), make_frame(holder=None, pass_target=1),
+              make_frame(holder=None, pass_target=2), make_frame(holder=0),
+              make_frame(holder=1), make_frame(holder=1)]
+    assert render.segments(frames, "pass") == [(0, 2), (2, 3)]
+    assert render.segments(frames, "hold") == [(3, 4), (4, 6)]
+
+
+def test_label_corners_keep_close_labels_apart():
+    assert render.label_corners(np.array([[0.0, 0.0], [10.0, 0.0]]), 1.0) == [0, 0]
+    corners = render.label_corners(np.array([[0.0, 0.0], [0.2, 0.0], [0.1, 0.1]]), 1.0)
+    assert corners[0] == 0 and len(set(corners)) == 3
+
+
+@pytest.mark.parametrize("n,m", [(3, 2), (5, 4)])
+def test_state_order_is_the_order_of_the_state_variables(n, m):
+    from keepaway_lite.keepaway.features import state_from_lists
+
+    f = make_frame(n, m, holder=1)
+    px = f.keepers[:, 0].tolist() + f.takers[:, 0].tolist()
+    py = f.keepers[:, 1].tolist() + f.takers[:, 1].tolist()
+    _, order = state_from_lists(px, py, n, m, 1)
+    assert render.state_order(f)[0].tolist() == order  # action k passes to order[k]
+
+
+def test_episode_ending_only_for_the_recorded_episode():
+    class Log:
+        episode, cycles, ended_by = 0, 5, "out"
+
+    class Env:
+        last_log = Log()
+
+    frames = [make_frame(cycle=k) for k in range(6)]
+    assert render.episode_ending(Env(), frames) == "out"
+    assert render.episode_ending(Env(), frames[:4]) is None  # cut short
+    assert render.episode_ending(object(), frames) is None
+    anim = render.animate(frames, ending="out", dpi=30)
+    render.to_jshtml(anim)  # draws every frame, the last one last
+    assert anim._fig.axes[0].get_title().endswith("cycle 5 (0.5 s) | K1 holds the ball | ended: out")
+
+
+def test_episode_ending_on_the_simulator():
+    env, frames = _record(seed=5)
+    assert render.episode_ending(env, frames) in ("turnover", "out")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import time
 from dataclasses import asdict, dataclass
@@ -126,12 +127,24 @@ def write_json(rows: Sequence[BaselineResult], path: str | Path, **meta: object)
     p.parent.mkdir(parents=True, exist_ok=True)
     doc = {
         "description": "Mean Keepaway episode durations (s) of benchmark policies, keepaway_lite",
-        "meta": {**meta, "python": platform.python_version(), "machine": platform.machine()},
+        "meta": {**meta, "python": platform.python_version(), "machine": platform.machine(),
+                 "cpu": _cpu_model(), "cpu_count": os.cpu_count()},
         "published": [{"task": t, "field": f, "policy": pol, "mean_s": v}
                       for (t, f, pol), v in PUBLISHED.items()],
         "results": [{**asdict(r), "cycles_per_second": r.cycles_per_second} for r in rows],
     }
     p.write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def _cpu_model() -> str:
+    """The CPU model name (Linux /proc/cpuinfo), else platform.processor()."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
 
 
 def read_json(path: str | Path) -> list[BaselineResult]:

@@ -15,18 +15,34 @@ from typing import Any
 
 import numpy as np
 
+from keepaway_lite._config import add_dataclass_arguments
 from keepaway_lite._validate import check_int
 from keepaway_lite.keepaway.calibration import calibrate, markdown_table, run_baseline
 from keepaway_lite.keepaway.config import KeepawayConfig
 from keepaway_lite.keepaway.env import KeepawayEnv
 from keepaway_lite.keepaway.policies import POLICY_NAMES, canonical_policy_name, make_team
 
-#: The cycles/s target of one process for 3v2 hand-coded (the brief's benchmark).
-TARGET_CYCLES_PER_SECOND = 10_000.0
+#: Speed targets of one process, cycles/s (the project's benchmark: 3v2 and 5v4 hand-coded).
+TARGET_CYCLES_PER_SECOND: dict[str, float] = {"3v2": 10_000.0, "5v4": 5_000.0}
+
+#: Config fields set by --task / --field instead of their own options.
+_TASK_FIELDS = ("n_keepers", "n_takers", "field_length", "field_width")
+
+
+def _config(args: argparse.Namespace) -> KeepawayConfig:
+    """The task's config with every KeepawayConfig option given on the command line."""
+    import dataclasses
+
+    defaults = KeepawayConfig()
+    overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(KeepawayConfig)
+                 if f.name not in _TASK_FIELDS and hasattr(args, f.name)
+                 and getattr(args, f.name) != getattr(defaults, f.name)}
+    return KeepawayConfig.for_task(args.task, args.field, **overrides)
 
 
 def _baselines(args: argparse.Namespace) -> int:
-    r = run_baseline(args.task, args.field, args.policy, check_int("episodes", args.episodes, 1), args.seed)
+    r = run_baseline(args.task, args.field, args.policy, check_int("episodes", args.episodes, 1), args.seed,
+                     config=_config(args))
     if args.json:
         print(json.dumps({**asdict(r), "cycles_per_second": r.cycles_per_second}))
     else:
@@ -37,10 +53,10 @@ def _baselines(args: argparse.Namespace) -> int:
 
 
 def bench(task: str = "3v2", field: float = 25.0, policy: str = "hand-coded",
-          cycles: int = 20000, seed: int = 0) -> dict[str, Any]:
+          cycles: int = 20000, seed: int = 0, config: KeepawayConfig | None = None) -> dict[str, Any]:
     """Run at least ``cycles`` cycles in whole episodes; cycles/s and episodes/s of one process."""
     check_int("cycles", cycles, 1)
-    cfg = KeepawayConfig.for_task(task, field)
+    cfg = config if config is not None else KeepawayConfig.for_task(task, field)
     env = KeepawayEnv(cfg, seed=seed)
     team = make_team(canonical_policy_name(policy), cfg, np.random.default_rng(seed + 1))
     n = episodes = 0
@@ -55,10 +71,11 @@ def bench(task: str = "3v2", field: float = 25.0, policy: str = "hand-coded",
         episodes += 1
     wall = time.perf_counter() - t0
     cps = n / wall
+    target = TARGET_CYCLES_PER_SECOND.get(cfg.task)
     return {"task": cfg.task, "field": cfg.field_name, "policy": canonical_policy_name(policy),
             "cycles": n, "episodes": episodes, "wall_s": wall, "cycles_per_second": cps,
-            "episodes_per_second": episodes / wall,
-            "ratio_to_target": cps / TARGET_CYCLES_PER_SECOND}
+            "episodes_per_second": episodes / wall, "target_cycles_per_second": target,
+            "ratio_to_target": None if target is None else cps / target}
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -68,19 +85,20 @@ def _bench(args: argparse.Namespace) -> int:
         import pstats
         prof = cProfile.Profile()
         prof.enable()
-        r = bench(args.task, args.field, args.policy, args.cycles, args.seed)
+        r = bench(args.task, args.field, args.policy, args.cycles, args.seed, _config(args))
         prof.disable()
         buf = io.StringIO()
         pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(args.profile_top)
         print(buf.getvalue(), file=sys.stderr)
     else:
-        r = bench(args.task, args.field, args.policy, args.cycles, args.seed)
+        r = bench(args.task, args.field, args.policy, args.cycles, args.seed, _config(args))
     if args.json:
         print(json.dumps(r))
     else:
+        tail = ("" if r["ratio_to_target"] is None else
+                f"; {r['ratio_to_target']:.2f} x the {r['target_cycles_per_second']:,.0f} cycles/s target")
         print(f"{r['task']} {r['field']} {r['policy']}: {r['cycles_per_second']:,.0f} cycles/s, "
-              f"{r['episodes_per_second']:,.1f} episodes/s ({r['cycles']} cycles, {r['wall_s']:.1f} s; "
-              f"{r['ratio_to_target']:.2f} x the 10,000 cycles/s target)")
+              f"{r['episodes_per_second']:,.1f} episodes/s ({r['cycles']} cycles, {r['wall_s']:.1f} s{tail})")
     return 0
 
 
@@ -96,6 +114,11 @@ def _calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _config_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("simulator parameters (KeepawayConfig; defaults: the reference)")
+    add_dataclass_arguments(g, KeepawayConfig, skip=_TASK_FIELDS)  # type: ignore[arg-type]
+
+
 def register(subparsers: Any) -> None:
     """Add the ``baselines``, ``bench`` and ``calibrate`` commands."""
     p = subparsers.add_parser("baselines", help="Keepaway: mean episode duration of a benchmark policy")
@@ -105,6 +128,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--episodes", type=int, default=1000, help="episodes (default: 1000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _config_options(p)
     p.set_defaults(func=_baselines)
 
     p = subparsers.add_parser("bench", help="Keepaway: simulation speed of one process (cycles/s)")
@@ -116,6 +140,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--profile", action="store_true", help="print a cProfile summary to stderr")
     p.add_argument("--profile-top", type=int, default=25, help="functions in the profile summary (default: 25)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _config_options(p)
     p.set_defaults(func=_bench)
 
     p = subparsers.add_parser("calibrate", help="Keepaway: all policies x tasks, JSON + markdown table")

@@ -58,7 +58,7 @@ class KeepawayConfig:
     player_size: float = _f(0.3, "Player radius, m.")
     player_speed_max: float = _f(1.2, "Maximum player speed, m/cycle.")
     player_accel_max: float = _f(1.0, "Maximum player acceleration, m/cycle^2.")
-    player_rand: float = _f(0.1, "Player motion noise and turn noise (+-10%), fraction.")
+    player_rand: float = _f(0.1, "Player motion noise and turn noise (0.1: +-10 percent), fraction.")
     dash_power_rate: float = _f(0.006, "Acceleration per unit dash power, m/cycle^2.")
     kick_power_rate: float = _f(0.027, "Ball acceleration per unit kick power at best position, m/cycle^2.")
     kickable_margin: float = _f(0.7, "Kickable margin beyond player + ball radius, m.")

@@ -133,7 +133,8 @@ class _Episode:
     cycle: int = 0
     take_time: int = 0
     decisions: list[int] = field(default_factory=list)
-    last_cycle: list[int] = field(default_factory=list)
+    last_cycle: list[int] = field(default_factory=list)  # last cycle with the ball kickable
+    last_decision: list[int] = field(default_factory=list)  # last decision cycle
     last_action: list[int] = field(default_factory=list)
     started: list[bool] = field(default_factory=list)
     done: bool = False
@@ -153,11 +154,17 @@ class KeepawayEnv:
     ## Observation
     The 1 + 4(N-1) + 2M state variables of
     :func:`~keepaway_lite.keepaway.features.state_variable_names` for the holder
-    K1 (metres, degrees); ``env.domain.state_names`` names them.
+    K1 (metres, degrees); ``env.domain.state_names`` names them. The true state:
+    no vision noise. K1 is the deciding keeper (every keeper within kickable
+    distance decides, each as its own K1; the framework takes the keeper closest
+    to the ball for the variables).
 
     ## Reward
     Seconds since the same keeper's previous decision (SMDP reward); at episode
-    end each keeper that decided gets ``end(seconds since its last decision)``.
+    end each keeper that decided gets ``end(seconds since its last decision)``,
+    so a keeper's rewards add up to the time from its first decision to the end.
+    (The framework restarts this clock at each follow-through kick of a pass too;
+    here only decisions count.)
 
     ## Start state
     The referee's reset: keepers on corner slots from a random slot onward
@@ -168,8 +175,12 @@ class KeepawayEnv:
     ## Episode end
     The ball's centre leaves the region (``"out"``), or a turnover: ``take_time``
     (+1 in a cycle with a taker within kickable distance of the ball, reset to 0
-    with only keepers within it, unchanged with nobody) reaches
-    ``turnover_cycles`` = 4 (``"turnover"``). The next episode starts at once.
+    with only keepers within it, unchanged with nobody) has reached
+    ``turnover_cycles`` = 4 (``"turnover"``). As in rcssserver's KeepawayRef the
+    referee checks, each cycle after the move, first the ball, then the counter
+    as it stood, then updates the counter: a turnover is declared in the cycle
+    after the counter reaches 4 (so such an episode lasts at least 5 cycles).
+    The next episode starts at once.
 
     Randomness comes only from the env's own ``numpy.random.Generator``, seeded
     by ``reset(seed)``: one seed gives the same episodes bit for bit.
@@ -179,6 +190,7 @@ class KeepawayEnv:
         self.config = config if config is not None else KeepawayConfig()
         cfg = self.config
         self.rng = np.random.default_rng(seed)
+        self._per_second = 1.0 / cfg.cycle_seconds  # 10 cycles/s: cycles / 10.0 is the nearest float
         self.world = World(cfg, self.rng)
         self.skills = Skills(cfg, self.world)
         self.domain = Domain(
@@ -266,7 +278,7 @@ class KeepawayEnv:
         if self._ep is not None:  # the field of a finished (or abandoned) episode is reset
             self._place()
         self.episode += 1
-        self._ep = _Episode(agents=agents, decisions=[0] * n, last_cycle=[0] * n,
+        self._ep = _Episode(agents=agents, decisions=[0] * n, last_cycle=[0] * n, last_decision=[0] * n,
                             last_action=[-1] * n, started=[False] * n)
         self._start_cycle = self.total_cycles
         return self.frame()
@@ -281,8 +293,9 @@ class KeepawayEnv:
             ep.started[i] = True
             a = agent.start(s)
         else:
-            a = agent.step((ep.cycle - ep.last_cycle[i]) * cfg.cycle_seconds, s)
+            a = agent.step((ep.cycle - ep.last_decision[i]) / self._per_second, s)
         ep.decisions[i] += 1
+        ep.last_decision[i] = ep.cycle
         try:
             a = int(a)
         except (TypeError, ValueError):
@@ -336,13 +349,15 @@ class KeepawayEnv:
         info = sk.analyse()
         self._info = info
         # the referee
+        # the referee, in rcssserver's order (KeepawayRef::analyse): ball out, then the
+        # turnover counter as it stood, then the counter's update for this cycle
         if not ball_in_region(w.bx, w.by, cfg.field_length, cfg.field_width):
             self._finish(ep, "out")
+        elif ep.take_time >= cfg.turnover_cycles:
+            self._finish(ep, "turnover")
         else:
             kick = info.kickable
             ep.take_time = update_take_time(ep.take_time, any(kick[:nk]), any(kick[nk:]))
-            if ep.take_time >= cfg.turnover_cycles:
-                self._finish(ep, "turnover")
         return ep.done
 
     def _finish(self, ep: _Episode, how: str) -> None:
@@ -351,8 +366,8 @@ class KeepawayEnv:
         ep.pass_target = ep.pass_from = None
         for i, agent in enumerate(ep.agents):
             if ep.started[i]:
-                agent.end((ep.cycle - ep.last_cycle[i]) * self.config.cycle_seconds)
-        self.last_log = EpisodeLog(self.episode, ep.cycle, ep.cycle * self.config.cycle_seconds,
+                agent.end((ep.cycle - ep.last_decision[i]) / self._per_second)
+        self.last_log = EpisodeLog(self.episode, ep.cycle, ep.cycle / self._per_second,
                                    how, tuple(ep.decisions), self._start_cycle)
         if self.kwy_lines is not None:
             self.kwy_lines.append(self.last_log.kwy_line())

@@ -72,18 +72,6 @@ def tile_widths(n_keepers: int, n_takers: int) -> tuple[float, ...]:
     return tuple(widths)
 
 
-def _angle_at(vx: float, vy: float, ax: float, ay: float, bx: float, by: float) -> float:
-    """Angle A-V-B at vertex V in degrees, in [0, 180] (0 when A or B coincides with V)."""
-    ux, uy = ax - vx, ay - vy
-    wx, wy = bx - vx, by - vy
-    nu = math.hypot(ux, uy)
-    nw = math.hypot(wx, wy)
-    if nu == 0.0 or nw == 0.0:
-        return 0.0
-    c = (ux * wx + uy * wy) / (nu * nw)
-    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
-
-
 def sorted_by_distance(px: Sequence[float], py: Sequence[float], x: float, y: float,
                        indices: Sequence[int]) -> list[int]:
     """``indices`` sorted by distance of (px[i], py[i]) to (x, y); ties to the lower index."""
@@ -100,16 +88,37 @@ def state_from_lists(px: Sequence[float], py: Sequence[float], n_keepers: int, n
     passes to ``order[k]``).
     """
     hx, hy = px[holder], py[holder]
-    ks = sorted_by_distance(px, py, hx, hy, [i for i in range(n_keepers) if i != holder])
-    ts = sorted_by_distance(px, py, hx, hy, range(n_keepers, n_keepers + n_takers))
     hyp = math.hypot
+    atan2 = math.atan2
+    n = n_keepers + n_takers
+    dist = [hyp(px[i] - hx, py[i] - hy) for i in range(n)]
+    ks = sorted((i for i in range(n_keepers) if i != holder), key=lambda i: (dist[i], i))
+    ts = sorted(range(n_keepers, n), key=lambda i: (dist[i], i))
+    # directions from K1 (radians); the angle Ki-K1-Tj is their wrapped difference
+    dirs = [atan2(py[i] - hy, px[i] - hx) for i in range(n)]
+    two_pi = 2.0 * math.pi
+    deg = 180.0 / math.pi
     s = [hyp(hx - cx, hy - cy)]
-    s += [hyp(px[k] - hx, py[k] - hy) for k in ks]
-    s += [hyp(px[t] - hx, py[t] - hy) for t in ts]
+    s += [dist[k] for k in ks]
+    s += [dist[t] for t in ts]
     s += [hyp(px[k] - cx, py[k] - cy) for k in ks]
     s += [hyp(px[t] - cx, py[t] - cy) for t in ts]
     s += [min(hyp(px[k] - px[t], py[k] - py[t]) for t in ts) for k in ks]
-    s += [min(_angle_at(hx, hy, px[k], py[k], px[t], py[t]) for t in ts) for k in ks]
+    for k in ks:
+        best = 180.0
+        ak = dirs[k]
+        zk = dist[k] == 0.0
+        for t in ts:
+            if zk or dist[t] == 0.0:
+                a = 0.0
+            else:
+                a = abs((ak - dirs[t]) % two_pi)
+                if a > math.pi:
+                    a = two_pi - a
+                a *= deg
+            if a < best:
+                best = a
+        s.append(best)
     return s, [holder] + ks
 
 

@@ -131,7 +131,11 @@ class World:
             self.space.add(body, shape)
             self.bodies.append(body)
         self._cbodies = [b._body for b in self.bodies] if _cp is not None else None
-        self.space.on_collision(1, 1, pre_solve=self._on_overlap)
+        if hasattr(self.space, "on_collision"):  # pymunk 7
+            self.space.on_collision(1, 1, pre_solve=self._on_overlap)
+        else:  # pragma: no cover - pymunk 6: the handler's return value skips the impulse
+            handler = self.space.add_collision_handler(1, 1)
+            handler.pre_solve = lambda arb, space, data: self._on_overlap(arb, space, data) or False
         self.px = [0.0] * n
         self.py = [0.0] * n
         self.vx = [0.0] * n
@@ -150,7 +154,8 @@ class World:
         a, b = arbiter.shapes
         i, j = a.kw_index, b.kw_index  # type: ignore[attr-defined]
         self._pairs.append((i, j) if i < j else (j, i))
-        arbiter.process_collision = False
+        if hasattr(arbiter, "process_collision"):
+            arbiter.process_collision = False
 
     # -- randomness -------------------------------------------------------------
     def noise(self) -> float:
@@ -161,6 +166,14 @@ class World:
             i = 0
         self._noise_i = i + 1
         return self._noise[i]
+
+    def _noise_block(self, need: int) -> tuple[list[float], int]:
+        """The noise buffer and a start index with at least ``need`` draws available."""
+        i = self._noise_i
+        if i + need > len(self._noise):
+            self._noise = self.rng.uniform(-1.0, 1.0, max(_NOISE_BLOCK, need)).tolist()
+            i = 0
+        return self._noise, i
 
     def reset_noise(self) -> None:
         """Drop buffered noise (after the generator is reseeded)."""
@@ -238,24 +251,35 @@ class World:
     def step(self) -> None:
         """Advance one cycle (see the module docstring for the order)."""
         cfg = self.cfg
-        noise = self.noise
         n = self.n_players
-        bodies = self.bodies
+        buf, j = self._noise_block(3 * n + 2)
         px, py, vx, vy, ang = self.px, self.py, self.vx, self.vy, self.angle
         rate = cfg.dash_power_rate
         amax = cfg.player_accel_max
         smax = cfg.player_speed_max
         prand = cfg.player_rand
         inertia = cfg.inertia_moment
+        mmax = cfg.max_moment
         last = self.last_speed
+        turns = self._turn
+        dashes = self._dash
+        hyp = math.hypot
         vnew: list[tuple[float, float]] = [(0.0, 0.0)] * (n + 1)
         for i in range(n):
-            x, y = vx[i], vy[i]
-            t = self._turn[i]
+            x = vx[i]
+            y = vy[i]
+            t = turns[i]
             if t is not None:
-                ang[i] = normalize_angle(ang[i] + actual_turn(cfg, t, math.hypot(x, y), noise()))
+                m = mmax if t > mmax else (-mmax if t < -mmax else t)
+                a = ang[i] + m * (1.0 + prand * buf[j]) / (1.0 + inertia * hyp(x, y))
+                j += 1
+                while a > 180.0:
+                    a -= 360.0
+                while a <= -180.0:
+                    a += 360.0
+                ang[i] = a
             else:
-                d = self._dash[i]
+                d = dashes[i]
                 if d != 0.0:
                     acc = d * rate
                     if acc > amax:
@@ -265,40 +289,45 @@ class World:
                     a = ang[i] * _DEG
                     x += acc * math.cos(a)
                     y += acc * math.sin(a)
-            s = math.hypot(x, y)
+            s = hyp(x, y)
             if s > smax:
                 x *= smax / s
                 y *= smax / s
                 s = smax
             if s > 0.0:
                 r = prand * s
-                x += r * noise()
-                y += r * noise()
-            last[i] = math.hypot(x, y)
+                x += r * buf[j]
+                y += r * buf[j + 1]
+                j += 2
+                s = hyp(x, y)
+            last[i] = s
             vnew[i] = (x, y)
         # the ball
         x, y = self.bvx, self.bvy
         kx, ky = self._kax, self._kay
         if kx != 0.0 or ky != 0.0:
-            k = math.hypot(kx, ky)
+            k = hyp(kx, ky)
             if k > cfg.ball_accel_max:
                 kx *= cfg.ball_accel_max / k
                 ky *= cfg.ball_accel_max / k
             x += kx
             y += ky
-        s = math.hypot(x, y)
+        s = hyp(x, y)
         if s > cfg.ball_speed_max:
             x *= cfg.ball_speed_max / s
             y *= cfg.ball_speed_max / s
             s = cfg.ball_speed_max
         if s > 0.0:
             r = cfg.ball_rand * s
-            x += r * noise()
-            y += r * noise()
+            x += r * buf[j]
+            y += r * buf[j + 1]
+            j += 2
+        self._noise_i = j
         self.last_ball_speed = math.hypot(x, y)
         vnew[n] = (x, y)
 
         self._pairs.clear()
+        bodies = self.bodies
         cb = self._cbodies
         if cb is not None:
             setv = _cp.cpBodySetVelocity

@@ -12,23 +12,28 @@ saved long after the simulator has moved on.
   holding it, and a dashed arrow from the ball to the target of a pass in flight.
   Players are labelled K1..KN / T1..TM in the order of the state variables
   (K1 = the holder; the others by distance to K1) or by physical number.
+  :class:`FramePlot` holds those artists and moves them to another frame.
+- :func:`draw_trails` adds the paths of a run of frames; :func:`draw_getopen_grid`
+  the GetOpen grid with the points a taker blocks.
 - :func:`record_episode` plays one episode through ``env.begin_episode`` /
   ``env.step_cycle`` / ``env.frame`` (the code path of ``env.run_episode``) and
-  returns its frames; :func:`draw_trails` draws the paths of a run of frames.
+  returns its frames; :func:`segments` finds the runs of holding, passing and
+  loose-ball frames in it.
 - :func:`animate`, :func:`to_jshtml` and :func:`save_gif` make moving pictures
-  (jshtml for notebooks, GIF through Pillow; no ffmpeg needed).
+  (jshtml for notebooks, GIF through Pillow; no ffmpeg needed); :func:`frame_png`
+  draws one frame to PNG bytes.
 - :func:`watch_widget` is an ipywidgets front end: pick a task, a field, a policy
   and a seed, then play the episode or scrub through it (ipywidgets is imported
   only there).
 
 Drawn sizes: players are drawn with a radius of ``player_radius`` (0.45 m by
-default, larger than the simulator's 0.3 m so they stay visible on a 25 m field);
-the kickable circle and the ball use the simulator's sizes.
+default, larger than the simulator's 0.3 m) and the ball with ``ball_radius``
+(0.25 m, against 0.085 m) so they stay visible on a 25 m field; pass the true
+sizes when you zoom in. The kickable circle has the simulator's 1.085 m.
 """
 from __future__ import annotations
 
 import io
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Literal, Sequence
 
@@ -79,16 +84,17 @@ def state_order(frame: Any) -> tuple[np.ndarray, np.ndarray]:
     K2..KN and T1..TM are sorted by distance to K1 (ties to the lower index).
     Returns ``(keeper_order, taker_order)``: ``keeper_order[0]`` is K1's index.
     """
+    from keepaway_lite.keepaway.features import sorted_by_distance
+
     keepers = np.asarray(frame.keepers, dtype=float).reshape(-1, 2)
     takers = np.asarray(frame.takers, dtype=float).reshape(-1, 2)
+    n = len(keepers)
+    px = keepers[:, 0].tolist() + takers[:, 0].tolist()
+    py = keepers[:, 1].tolist() + takers[:, 1].tolist()
     k1 = holder_index(frame)
-    p1 = keepers[k1]
-    others = [i for i in range(len(keepers)) if i != k1]
-    dk = np.hypot(*(keepers[others] - p1).T) if others else np.zeros(0)
-    korder = np.array([k1] + [others[j] for j in np.argsort(dk, kind="stable")], dtype=int)
-    dt = np.hypot(*(takers - p1).T) if len(takers) else np.zeros(0)
-    torder = np.argsort(dt, kind="stable").astype(int)
-    return korder, torder
+    others = sorted_by_distance(px, py, px[k1], py[k1], [i for i in range(n) if i != k1])
+    ts = sorted_by_distance(px, py, px[k1], py[k1], range(n, n + len(takers)))
+    return np.array([k1] + others, dtype=int), np.array(ts, dtype=int) - n
 
 
 def player_labels(frame: Any, labels: Labels = "state") -> tuple[list[str], list[str]]:
@@ -132,7 +138,8 @@ def frame_caption(frame: Any, labels: Labels = "state") -> str:
     return " | ".join(parts)
 
 
-def add_legend(ax: "Axes", *, kickable: bool = True, loc: str = "upper center") -> None:
+def add_legend(ax: "Axes", *, kickable: bool = True, kickable_radius: float = KICKABLE_RADIUS,
+               loc: str = "upper center") -> None:
     """A small legend under the axes: keepers, takers, ball, holder, pass, kickable radius."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -147,7 +154,7 @@ def add_legend(ax: "Axes", *, kickable: bool = True, loc: str = "upper center") 
     names = ["keeper", "taker", "ball", "holds the ball", "pass in flight", "body direction"]
     if kickable:
         handles.append(Patch(facecolor=KEEPER_COLOR, alpha=0.15, edgecolor=KEEPER_COLOR))
-        names.append(f"kickable ({KICKABLE_RADIUS} m)")
+        names.append(f"kickable ({kickable_radius:g} m)")
     ax.legend(handles, names, loc=loc, bbox_to_anchor=(0.5, -0.06), ncol=4, fontsize=7,
               frameon=False, handlelength=1.6, columnspacing=1.0)
 
@@ -186,6 +193,34 @@ def draw_field(
             s.set_visible(False)
     else:
         ax.set_axis_off()
+
+
+#: Label positions round a player: (x sign, y sign, horizontal, vertical alignment).
+_CORNERS = ((1, 1, "left", "bottom"), (-1, 1, "right", "bottom"),
+            (1, -1, "left", "top"), (-1, -1, "right", "top"))
+
+
+def label_corners(points: np.ndarray, gap: float) -> list[int]:
+    """For each point in turn, the corner (0 NE, 1 NW, 2 SE, 3 SW) that keeps its label clear.
+
+    Greedy: the first corner whose label anchor is at least ``gap`` (m) from every
+    anchor chosen before; when none is, the one farthest from them.
+    """
+    offsets = np.array([(c[0], c[1]) for c in _CORNERS], dtype=float) * gap / 2
+    placed: list[np.ndarray] = []
+    out: list[int] = []
+    for p in np.asarray(points, dtype=float).reshape(-1, 2):
+        anchors = p + offsets
+        if placed:
+            prev = np.array(placed)
+            clear = np.hypot(*(anchors[:, None, :] - prev[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+            ok = np.flatnonzero(clear >= gap)
+            k = int(ok[0]) if ok.size else int(np.argmax(clear))
+        else:
+            k = 0
+        out.append(k)
+        placed.append(anchors[k])
+    return out
 
 
 class FramePlot:
@@ -245,7 +280,8 @@ class FramePlot:
                 if labels != "none":
                     parts["label"].append(ax.text(
                         0, 0, "", color=color, fontsize=8, fontweight="bold", ha="left",
-                        va="bottom", zorder=7, path_effects=outline, gid=f"{kind}-label"))
+                        va="bottom", zorder=7, path_effects=outline, clip_on=True,
+                        gid=f"{kind}-label"))
             self._players[kind] = parts
         self._holder = ax.add_patch(Circle(
             (0, 0), player_radius + 0.3, facecolor="none", edgecolor=HOLDER_COLOR, lw=2.5,
@@ -256,7 +292,7 @@ class FramePlot:
         self.update(frame)
 
     def _move_players(self, kind: str, pos: np.ndarray, angles: np.ndarray,
-                      labels: Sequence[str]) -> None:
+                      labels: Sequence[str], corners: Sequence[int]) -> None:
         parts = self._players[kind]
         dx = 0.7 * self.player_radius + 0.15
         rad = np.radians(angles)
@@ -268,8 +304,12 @@ class FramePlot:
                 parts["kickable"][i].set_center(c)
             parts["heading"][i].set_data([p[0], tips[i, 0]], [p[1], tips[i, 1]])
             if parts["label"]:
-                parts["label"][i].set_position((p[0] + dx, p[1] + dx))
-                parts["label"][i].set_text(labels[i])
+                sx, sy, ha, va = _CORNERS[corners[i]]
+                text = parts["label"][i]
+                text.set_position((p[0] + sx * dx, p[1] + sy * dx))
+                text.set_horizontalalignment(ha)
+                text.set_verticalalignment(va)
+                text.set_text(labels[i])
 
     def update(self, frame: Any, title: str | bool | None = None) -> None:
         """Move every artist to ``frame``; ``title`` overrides the constructor's for this frame."""
@@ -283,8 +323,16 @@ class FramePlot:
                 f"got {len(keepers)} and {len(takers)}")
         ball = np.asarray(frame.ball, dtype=float)
         klab, tlab = player_labels(frame, self.labels)
-        self._move_players("keeper", keepers, np.asarray(frame.keeper_angles, dtype=float), klab)
-        self._move_players("taker", takers, np.asarray(frame.taker_angles, dtype=float), tlab)
+        if self.labels != "none":
+            x0, x1 = self.ax.get_xlim()
+            corners = label_corners(np.vstack([keepers, takers]), 0.07 * abs(x1 - x0))
+        else:
+            corners = [0] * (len(keepers) + len(takers))
+        nk = len(keepers)
+        self._move_players("keeper", keepers, np.asarray(frame.keeper_angles, dtype=float), klab,
+                           corners[:nk])
+        self._move_players("taker", takers, np.asarray(frame.taker_angles, dtype=float), tlab,
+                           corners[nk:])
         self._ball.set_center((float(ball[0]), float(ball[1])))
         holder = frame.holder
         self._holder.set_visible(holder is not None)
@@ -375,7 +423,7 @@ def draw_frame(
               player_radius=player_radius, ball_radius=ball_radius, title=title, axes=axes,
               margin=margin, view=view)
     if legend:
-        add_legend(ax, kickable=kickable)
+        add_legend(ax, kickable=kickable, kickable_radius=kickable_radius)
     return ax
 
 
@@ -466,7 +514,7 @@ def draw_getopen_grid(
             v = p - src
             n = np.array([-v[1], v[0]]) * width
             ax.add_patch(Polygon([src, p + n, p - n], closed=True, facecolor="#888888",
-                                 alpha=0.15, edgecolor="#888888", lw=0.5, zorder=1.2,
+                                 alpha=0.07, edgecolor="none", zorder=1.2,
                                  gid="getopen-cone"))
     ax.scatter(*pts[~blocked].T, s=40, facecolors="none", edgecolors="#2a9d3a", linewidths=1.4,
                zorder=1.8, gid="getopen-open")
@@ -514,28 +562,46 @@ def record_episode(
             return frames
 
 
+def episode_ending(env: Any, frames: Sequence[Any]) -> str | None:
+    """How the recorded episode ended (``"turnover"`` or ``"out"``), or None if it was cut short.
+
+    Reads ``env.last_log`` and checks that it is the log of the episode of
+    ``frames`` (same episode number and length).
+    """
+    log = getattr(env, "last_log", None)
+    if log is None or not frames:
+        return None
+    last = frames[-1]
+    if log.episode != last.episode or log.cycles != last.cycle:
+        return None
+    return str(log.ended_by)
+
+
 def segments(frames: Sequence[Any], what: Literal["hold", "pass", "loose"]) -> list[tuple[int, int]]:
     """Runs of consecutive frames in which a keeper holds the ball, a pass is in flight, or neither.
 
-    Returns ``(start, stop)`` index pairs (``frames[start:stop]``), in order.
+    Returns ``(start, stop)`` index pairs (``frames[start:stop]``), in order. A
+    run of ``"pass"`` frames is split where the target changes (a one-touch pass
+    on to the next keeper), and a ``"hold"`` run where the holder changes.
     Useful to pick a behaviour out of a recorded episode: the first pass, the
     intercept at the start, a long hold.
     """
     check_choice("what", what, ("hold", "pass", "loose"))
 
-    def state(f: Any) -> str:
+    def state(f: Any) -> tuple[str, int | None]:
         if f.pass_target is not None:
-            return "pass"
-        return "hold" if f.holder is not None else "loose"
+            return "pass", f.pass_target
+        return ("hold", f.holder) if f.holder is not None else ("loose", None)
 
     out: list[tuple[int, int]] = []
-    start = None
+    start, current = None, None
     for k, f in enumerate(frames):
-        if state(f) == what:
-            start = k if start is None else start
-        elif start is not None:
+        kind, who = state(f)
+        if start is not None and (kind, who) != current:
             out.append((start, k))
             start = None
+        if kind == what and start is None:
+            start, current = k, (kind, who)
     if start is not None:
         out.append((start, len(frames)))
     return out
@@ -549,6 +615,7 @@ def animate(
     figsize: tuple[float, float] = (5.0, 5.0),
     dpi: int = 72,
     captions: Sequence[str] | None = None,
+    ending: str | None = None,
     close: bool = True,
     **draw_kwargs: Any,
 ) -> "FuncAnimation":
@@ -556,7 +623,8 @@ def animate(
 
     The first frame is drawn as :func:`draw_frame` would (``draw_kwargs`` go
     there: labels, kickable, title, axes, ...) and the artists are moved for each
-    later frame; ``captions`` (one string per frame) replaces the default titles. The
+    later frame; ``captions`` (one string per frame) replaces the default titles;
+    ``ending`` (e.g. :func:`episode_ending`) is added to the last frame's caption. The
     pyplot figure is closed when ``close`` so a notebook shows only what
     :func:`to_jshtml` returns; saving still works.
     """
@@ -568,6 +636,11 @@ def animate(
     check_int("interval", interval, 1)
     if captions is not None and len(captions) != len(frames):
         raise ValueError(f"captions must have one entry per frame ({len(frames)}), got {len(captions)}")
+    if ending is not None:
+        labels = draw_kwargs.get("labels", "state")
+        captions = list(captions) if captions is not None else [
+            frame_caption(f, labels) for f in frames]
+        captions[-1] = f"{captions[-1]} | ended: {ending}"
     fig, ax = plt.subplots(figsize=figsize, dpi=dpi)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.06, top=0.92)
     plot = FramePlot(ax, frames[0], **draw_kwargs)
@@ -644,14 +717,12 @@ def _record_task(task: str, field: float, policy: str, seed: int, max_cycles: in
     """Record one seeded episode of ``task`` on a ``field`` x ``field`` region with ``policy``."""
     from keepaway_lite.keepaway.config import KeepawayConfig
     from keepaway_lite.keepaway.env import KeepawayEnv
-    from keepaway_lite.keepaway.policies import make_policy
+    from keepaway_lite.keepaway.policies import make_team
 
     config = KeepawayConfig.for_task(task, field=field)
     env = KeepawayEnv(config, seed=seed)
-    env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    agents = [make_policy(policy, config.n_keepers, rng) for _ in range(config.n_keepers)]
-    return record_episode(env, agents, max_cycles=max_cycles)
+    team = make_team(policy, config, np.random.default_rng(seed))
+    return record_episode(env, team, max_cycles=max_cycles)
 
 
 def watch_widget(
@@ -676,8 +747,13 @@ def watch_widget(
     """
     import ipywidgets as w
 
-    from keepaway_lite.keepaway.policies import POLICY_NAMES
+    from keepaway_lite.keepaway.policies import POLICY_NAMES, canonical_policy_name
 
+    check_choice("task", task, ("3v2", "4v3", "5v4"))
+    check_choice("field", float(field), (20.0, 25.0))
+    check_choice("labels", labels, ("state", "physical", "none"))
+    check_int("max_cycles", max_cycles, 1)
+    policy = canonical_policy_name(policy)
     record = record or _record_task
     task_w = w.Dropdown(options=["3v2", "4v3", "5v4"], value=task, description="task")
     field_w = w.Dropdown(options=[20.0, 25.0], value=float(field), description="field (m)")
@@ -710,8 +786,9 @@ def watch_widget(
         play_w.value = slider_w.value = 0
         play_w.max = slider_w.max = len(frames) - 1
         secs = frames[-1].cycle * CYCLE_SECONDS
-        status_w.value = (f"{len(frames)} frames, episode lasted {secs:.1f} s"
-                          + (" (cut at max_cycles)" if len(frames) > max_cycles else ""))
+        cut = frames[-1].cycle >= max_cycles
+        status_w.value = (f"{len(frames)} frames; " + (f"stopped after {secs:.1f} s (max_cycles)"
+                          if cut else f"the episode lasted {secs:.1f} s"))
         show(0)
 
     slider_w.observe(lambda ch: show(int(ch["new"])), names="value")

@@ -1,31 +1,41 @@
 """The players' skills (keepaway-0.6 BasicPlayer / KeepawayPlayer), on a :class:`World`.
 
 Everything that several players need is computed once per cycle by
-:meth:`Skills.analyse` into a :class:`CycleInfo`: the predicted (noise-free)
-ball path for ``intercept_max_cycles`` cycles, each player's intercept cycles
-and point on that path (turn-then-dash reach model), the fastest keeper,
-``posFrom`` (where the ball will be when the fastest keeper gets it), the
-pass-cone eligibility of the GetOpen grid and the congestion of every grid
-point. The skills then only issue commands (``World.dash / turn / kick``).
+:meth:`Skills.analyse` into a :class:`CycleInfo`: the distances to the ball,
+who can kick it, the fastest keeper, ``posFrom`` (where the ball will be when
+the fastest keeper gets it) and every keeper's GetOpen point (the pass-cone
+eligibility and congestion of the 5 x 5 grid in one numpy pass). The
+noise-free ball path (``intercept_max_cycles`` = 30 cycles ahead) and a
+player's intercept cycles are computed on demand, at most once per cycle.
+The skills then only issue commands (``World.dash / turn / kick``).
 
-Reach model (WorldModel::predictNrCyclesToPoint, simplified): a player first
-rolls out (its position plus ``v / (1 - decay)``), turns while the angle error
-exceeds ``when_to_turn_angle`` (each turn limited to ``180 / (1 + 5 |v|)``
-with ``|v|`` decaying between turns), then dashes at full power from rest
-until within ``kickable_distance``. The rolled-out start roughly makes up for
-ignoring the speed it already has.
+Intercept (WorldModel::predictCommandToInterceptBall, simplified to a reach
+model): the first cycle k whose predicted ball position the player can reach.
+Seen from its rolled-out position (``p + v / (1 - decay)``), the player turns
+when the point lies more than 0.9 / 2 / 3 x kickable_distance off its body
+line (point within 10 / 20 / beyond 20 m) or behind it beyond
+``dash_back_distance``; the turns needed follow ``180 / (1 + 5 |v|)`` per
+turn with the speed decaying between turns; then it dashes at full power from
+rest (a precomputed distance table) until within ``kickable_distance``. It
+moves with the same turn-or-dash rule and ``getPowerForDash``'s power.
 
-Simplifications against the framework (all players see the true state): the
-close intercept (interceptClose) turns toward the ball when the ball will be
-kickable next cycle anyway and otherwise dashes onto the ball's next position;
-kickTo ignores the ball-hits-the-kicker correction; freezeBall does not check
-that the frozen ball stays kickable; a marking taker turns to the ball within
-``getopen_buffer`` of its marking point.
+Simplifications against the framework (all players see the true state):
+the close intercept (interceptClose) turns toward the ball when it will be
+kickable next cycle anyway, else dashes onto its next position when one dash
+gets it kickable; a taker goes straight for the ball while a keeper can kick
+it (the free-flight prediction of a ball being dribbled around the holder
+sends it zig-zagging: with the framework's prediction and HoldBall's
+shielding side taken from the taker's heading, takers and holder locked into
+a turn-for-turn loop); the framework's memory of the previous intercept
+point is not modelled; kickTo ignores the ball-hits-the-kicker correction;
+freezeBall does not check that the frozen ball stays kickable; a marking
+taker turns to the ball within ``getopen_buffer`` of its marking point;
+HoldBall's "ball already at the spot" test uses the spot itself (the
+framework compares with a point 0.7 m away at the relative angle).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -93,7 +103,7 @@ class CycleInfo:
     """
 
     __slots__ = ("skills", "ball_dist", "kickable", "keeper_has_ball", "fastest_keeper",
-                 "getopen_target", "_path", "_cycles", "pos_from")
+                 "getopen_target", "_path", "_cycles", "pos_from", "taker_shared")
 
     def __init__(self, skills: "Skills", ball_dist: list[float], kickable: list[bool]) -> None:
         self.skills = skills
@@ -105,6 +115,7 @@ class CycleInfo:
         self.fastest_keeper = -1
         self.getopen_target: list[tuple[float, float] | None] = []
         self.pos_from = (0.0, 0.0)
+        self.taker_shared: tuple[list[int], int, int] | None = None
 
     def path(self) -> tuple[list[float], list[float]]:
         """Predicted (noise-free) ball positions 0..H cycles ahead: (xs, ys), m."""
@@ -136,6 +147,7 @@ class Skills:
         self.n_t = cfg.n_takers
         self.h = cfg.intercept_max_cycles
         self._dash = dash_distance_table(cfg, 4 * self.h + 60).tolist()
+        self._dash_step = max(b - a for a, b in zip(self._dash, self._dash[1:])) + 1e-9
         self.kick_dist = cfg.kickable_distance
         # GetOpen grid (over the middle of the region)
         g = cfg.getopen_grid
@@ -179,10 +191,11 @@ class Skills:
             ys.append(y)
         return xs, ys
 
-    def reach_cycles(self, i: int, path: tuple[list[float], list[float]]) -> int:
+    def reach_cycles(self, i: int, path: tuple[list[float], list[float]], kmax: int | None = None) -> int:
         """First k in 1..H at which player ``i`` can be within kickable distance of path[k].
 
-        Turn-then-dash model (module docstring); H + 1 when no point is reachable.
+        Turn-then-dash model (module docstring); H + 1 when no point is reachable
+        (or none by ``kmax``, when given: the search stops there).
         """
         w = self.world
         cfg = self.cfg
@@ -200,7 +213,12 @@ class Skills:
         hyp = math.hypot
         back = cfg.dash_back_distance
         cap: list[float] | None = None
-        for k in range(1, self.h + 1):
+        last = self.h if kmax is None else min(kmax, self.h)
+        # the gap need - dash[k] shrinks by at most (ball speed + dash step) per cycle
+        rate = hyp(w.bvx, w.bvy) + self._dash_step
+        k = 0
+        while k < last:
+            k += 1
             bx = xs[k]
             by = ys[k]
             dx = bx - sx
@@ -209,8 +227,12 @@ class Skills:
             need = dist - kd
             if need <= 0.0:
                 return k
-            if need > dash[k]:
-                continue  # out of reach even dashing straight away
+            gap = need - dash[k]
+            if gap > 0.0:  # out of reach even dashing straight away; so are the next few
+                skip = math.ceil(gap / rate) - 1
+                if skip > 0:
+                    k += skip
+                continue
             along = dx * c + dy * s
             cross = dy * c - dx * s
             perp = cross if cross >= 0.0 else -cross
@@ -248,9 +270,16 @@ class Skills:
             fastest = min((i for i in range(nk) if kickable[i]), key=lambda i: ball_dist[i])
             fx, fy = bx, by
         else:
-            fastest = min(range(nk), key=lambda i: (info.cycles(i), ball_dist[i]))
-            xs, ys = info.path()
-            c = min(info.cycles(fastest), self.h)
+            # keepers by distance to the ball; each search stops at the best so far
+            path = info.path()
+            fastest, best = -1, self.h + 2
+            for i in sorted(range(nk), key=lambda i: (ball_dist[i], i)):
+                c = self.reach_cycles(i, path, best - 1)
+                if c < best:
+                    fastest, best = i, c
+            info._cycles[fastest] = best
+            xs, ys = path
+            c = min(best, self.h)
             fx, fy = xs[c], ys[c]
         info.fastest_keeper = fastest
         info.pos_from = (fx, fy)
@@ -258,47 +287,58 @@ class Skills:
         return info
 
     def _getopen_targets(self, fastest: int, fx: float, fy: float) -> list[tuple[float, float] | None]:
-        """GetOpen points of the keepers other than ``fastest`` (shared grid, one numpy pass).
+        """GetOpen points of the keepers other than ``fastest``.
 
         A grid point is eligible when no taker is in the pass cone from (fx, fy) to
         it; each keeper takes the eligible point of least congestion (sum of 1 / d
-        over all other players); with none eligible, the centre of the region.
+        over all other players; ties to the first in grid order); with none
+        eligible, the centre of the region. The congestion of all points for all
+        keepers is one numpy pass; eligibility is tested lazily, in Python, only
+        for the points a keeper would take, and shared between keepers.
         """
         w = self.world
         nk = self.n_k
         gx, gy = self.grid_x, self.grid_y
-        ux = gx - fx
-        uy = gy - fy
-        length = np.hypot(ux, uy)
-        phi = np.arctan2(uy, ux)
-        half = self._cone_half
-        blocked = None
-        for t in range(nk, nk + self.n_t):
-            tx = w.px[t] - fx
-            ty = w.py[t] - fy
-            r = math.hypot(tx, ty)
-            if r == 0.0:
-                continue
-            diff = np.abs(np.remainder(phi - math.atan2(ty, tx) + math.pi, 2.0 * math.pi) - math.pi)
-            b = (diff < half) & (length > r)
-            blocked = b if blocked is None else (blocked | b)
-        targets: list[tuple[float, float] | None] = [None] * nk
-        if blocked is not None and blocked.all():
-            for i in range(nk):
-                if i != fastest:
-                    targets[i] = (0.0, 0.0)
-            return targets
         px = np.array(w.px)
         py = np.array(w.py)
         inv = 1.0 / np.maximum(np.hypot(gx - px[:, None], gy - py[:, None]), 1e-9)
         cong = inv.sum(axis=0) - inv[:nk]
-        if blocked is not None:
-            cong[:, blocked] = np.inf
-        best = cong.argmin(axis=1).tolist()
+        order = np.argsort(cong, axis=1, kind="stable").tolist()
+        # the takers seen from posFrom
+        tks = []
+        for t in range(nk, nk + self.n_t):
+            tx = w.px[t] - fx
+            ty = w.py[t] - fy
+            r = math.hypot(tx, ty)
+            if r > 0.0:
+                tks.append((math.atan2(ty, tx), r))
+        half = self._cone_half
+        two_pi = 2.0 * math.pi
+        pi = math.pi
         gxl, gyl = self._grid_xl, self._grid_yl
+        eligible: dict[int, bool] = {}
+        targets: list[tuple[float, float] | None] = [None] * nk
         for i in range(nk):
-            if i != fastest:
-                targets[i] = (gxl[best[i]], gyl[best[i]])
+            if i == fastest:
+                continue
+            target = (0.0, 0.0)
+            for g in order[i]:
+                ok = eligible.get(g)
+                if ok is None:
+                    ux = gxl[g] - fx
+                    uy = gyl[g] - fy
+                    length = math.hypot(ux, uy)
+                    phi = math.atan2(uy, ux)
+                    ok = True
+                    for theta, r in tks:
+                        if r < length and abs((phi - theta + pi) % two_pi - pi) < half:
+                            ok = False
+                            break
+                    eligible[g] = ok
+                if ok:
+                    target = (gxl[g], gyl[g])
+                    break
+            targets[i] = target
         return targets
 
     # -- movement primitives ----------------------------------------------------
@@ -504,7 +544,7 @@ class Skills:
         if info.ball_dist[j] < cfg.hold_opp_distance:
             g = math.atan2(w.py[i] - w.py[j], w.px[i] - w.px[j]) * _RAD
             side = normalize_angle(w.angle[j] - g)
-            sign = -1.0 if side > 0 else (1.0 if side < 0 else 0.0)
+            sign = -1.0 if side > 0 else 1.0  # -sign(side), with UvA's sign(0) = -1
             ang = normalize_angle(g + sign * cfg.hold_shield_angle - w.angle[i])
         dist = cfg.player_size + cfg.ball_size + cfg.kickable_margin * ratio
         a = (w.angle[i] + ang) * _DEG
@@ -531,29 +571,57 @@ class Skills:
         else:
             self.get_open(i, info)
 
+    def most_open_keeper(self, info: CycleInfo) -> int:
+        """The keeper, other than the one with the ball, with the fewest takers in the
+        pass cone from it (markMostOpenOpponent; ties to the lowest number)."""
+        w = self.world
+        nk, nt = self.n_k, self.n_t
+        holder = info.fastest_keeper
+        fx, fy = w.px[holder], w.py[holder]
+        half = self._cone_half
+        tks = []
+        for t in range(nk, nk + nt):
+            tx, ty = w.px[t] - fx, w.py[t] - fy
+            tks.append((math.atan2(ty, tx), math.hypot(tx, ty)))
+        best, best_n = -1, nt + 1
+        for k in range(nk):
+            if k == holder:
+                continue
+            kx, ky = w.px[k] - fx, w.py[k] - fy
+            length = math.hypot(kx, ky)
+            phi = math.atan2(ky, kx)
+            cnt = 0
+            for theta, r in tks:
+                d = abs((phi - theta + math.pi) % (2.0 * math.pi) - math.pi)
+                if 0.0 < r < length and d < half:
+                    cnt += 1
+            if cnt < best_n:
+                best, best_n = k, cnt
+        return best
+
+    def _taker_shared(self, info: CycleInfo) -> tuple[list[int], int, int]:
+        """(takers by ball distance, the closest player to the ball, the keeper to mark)."""
+        shared = info.taker_shared
+        if shared is None:
+            nk, nt = self.n_k, self.n_t
+            bd = info.ball_dist
+            takers = sorted(range(nk, nk + nt), key=lambda j: (bd[j], j))
+            closest = min(range(nk + nt), key=lambda j: bd[j])
+            mark = self.most_open_keeper(info) if nt > 2 else -1
+            shared = info.taker_shared = (takers, closest, mark)
+        return shared
+
     def taker(self, i: int, info: CycleInfo) -> None:
         """The takers' fixed policy (KeepawayPlayer::taker)."""
         w = self.world
         cfg = self.cfg
-        nk, nt = self.n_k, self.n_t
-        takers = sorted(range(nk, nk + nt), key=lambda j: (info.ball_dist[j], j))
+        nk = self.n_k
+        takers, closest, mark = self._taker_shared(info)
         if info.kickable[i] and takers[0] == i:
             self.hold_ball(i, info, cfg.taker_hold_ratio)
             return
-        if nt > 2 and i not in takers[:2]:
-            holder = info.fastest_keeper
-            fx, fy = w.px[holder], w.py[holder]
-            best, best_n = -1, 10 ** 9
-            for k in range(nk):
-                if k == holder:
-                    continue
-                cnt = 0
-                for t in range(nk, nk + nt):
-                    if in_pass_cone(fx, fy, w.px[k], w.py[k], w.px[t], w.py[t], cfg.pass_cone_width):
-                        cnt += 1
-                if cnt < best_n:
-                    best, best_n = k, cnt
-            kx, ky = w.px[best], w.py[best]
+        if self.n_t > 2 and i != takers[0] and i != takers[1]:
+            kx, ky = w.px[mark], w.py[mark]
             dx, dy = w.bx - kx, w.by - ky
             d = math.hypot(dx, dy)
             if d > 0:
@@ -567,7 +635,6 @@ class Skills:
                 self.move_to(i, mx, my, cfg.mark_turn_angle, 3.0)
             return
         # a taker-mate has the ball (the closest player to it is another taker, in range)
-        closest = min(range(nk + nt), key=lambda j: info.ball_dist[j])
         if closest >= nk and closest != i and info.kickable[closest]:
             self.turn_to_point(i, w.bx, w.by)
             return
