@@ -37,6 +37,7 @@ from typing import Any, Mapping as TMapping, Sequence
 import numpy as np
 
 from keepaway_lite._validate import check_int, check_range
+from keepaway_lite.keepaway.policies import PolicyAgent  # re-exported for the notebooks
 
 #: Colours of the PRQ choices, by the kind of choice (see :func:`choice_label`).
 CHOICE_COLOURS: dict[str, str] = {"new": "tab:blue", "3v2": "tab:orange", "4v3": "tab:green", "5v4": "tab:red"}
@@ -259,23 +260,6 @@ def draw_mapping(ax: Any, mapping: Any) -> Any:
     ax.axis("off")
     ax.set_title(f"rho_S: {mapping.target.name} (left) -> {mapping.source.name} (right)", fontsize=9)
     return ax
-
-
-class PolicyAgent:
-    """A fixed policy (``state -> action``) as a Keepaway keeper agent: it ignores the rewards."""
-
-    def __init__(self, policy: Any, name: str = "") -> None:
-        self.policy = policy
-        self.name = name or getattr(policy, "name", "") or type(policy).__name__
-
-    def start(self, state: np.ndarray) -> int:
-        return int(self.policy(state))
-
-    def step(self, reward: float, state: np.ndarray) -> int:
-        return int(self.policy(state))
-
-    def end(self, reward: float, state: np.ndarray | None = None) -> None:
-        return None
 
 
 def mapped_team(

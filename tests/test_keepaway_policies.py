@@ -58,3 +58,21 @@ def test_orderings_on_3v2() -> None:
     hc = run_baseline("3v2", 25, "hand-coded", 60, seed=1).mean_s
     assert hold < rnd < hc
     assert hc > 2 * rnd
+
+
+def test_policy_agent_plays_any_policy_and_ignores_rewards():
+    from keepaway_lite.keepaway.env import KeepawayEnv
+    from keepaway_lite.keepaway.policies import PolicyAgent
+
+    seen = []
+
+    def always_pass_k3(state):
+        seen.append(len(state))
+        return 2
+
+    agent = PolicyAgent(always_pass_k3, name="pass K3")
+    assert agent.name == "pass K3"
+    assert agent.start([0.0] * 13) == 2 and agent.step(1.5, [0.0] * 13) == 2 and agent.end(0.3) is None
+    env = KeepawayEnv(seed=0)
+    log = env.run_episode([agent] * 3)
+    assert sum(log.decisions) >= 1 and set(seen) == {13}

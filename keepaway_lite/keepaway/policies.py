@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from typing import Any
+
 import numpy as np
 
 from keepaway_lite._validate import check_int
@@ -74,6 +76,23 @@ class _Policy:
 
     def __call__(self, state: np.ndarray) -> int:
         return self.act(state)
+
+
+class PolicyAgent(_Policy):
+    """Any policy (a callable ``state -> action``, e.g. a learned or a mapped one) as a keeper agent.
+
+    It plays the policy at every decision and ignores the rewards: the way to
+    watch or evaluate a frozen policy with :meth:`KeepawayEnv.run_episode`.
+    """
+
+    def __init__(self, policy: Any, name: str = "") -> None:
+        domain = getattr(policy, "domain", None)
+        super().__init__(int(domain.n_actions) if domain is not None else 0)
+        self.policy = policy
+        self.name = name or getattr(policy, "name", "") or type(policy).__name__
+
+    def act(self, state: np.ndarray) -> int:
+        return int(self.policy(state))
 
 
 class RandomPolicy(_Policy):
