@@ -127,7 +127,7 @@ class Profile:
 PROFILES: dict[str, Profile] = {
     # Enough to see the shape of every figure in a few minutes on a laptop.
     "quick": Profile(
-        name="quick", hours=(("3v2", 6.0), ("4v3", 3.0), ("5v4", 3.0)), seeds=3,
+        name="quick", hours=(("3v2", 8.0), ("4v3", 4.0), ("5v4", 4.0)), seeds=3,
         bin_hours=0.25, jump_hours=0.5, final_hours=1.0,
         thresholds=(("3v2", 10.0), ("4v3", 7.0), ("5v4", 6.5)),
     ),
