@@ -567,6 +567,8 @@ def plot_task(
     baselines: TMapping[str, float] | None = None,
 ) -> None:
     """One of the paper's figures on ``ax``: each arm's mean curve with its 95% band, baselines as lines."""
+    from keepaway_lite.plots import draw_baselines
+
     colours = {"scratch": "tab:blue", "reuse": "tab:orange"}
     labels = {"scratch": "learning from scratch", "reuse": "Policy Reuse"}
     for arm in ARMS:
@@ -576,10 +578,7 @@ def plot_task(
         x, mean, low, high = arm_band(out_dir, trials, task, arm, bin_hours)
         ax.plot(x, mean, color=colours[arm], label=f"{labels[arm]} ({n} seeds)")
         ax.fill_between(x, low, high, color=colours[arm], alpha=0.25, linewidth=0)
-    styles = {"random": ":", "pass-k2": "--"}
-    for name, value in (baselines or {}).items():
-        ax.axhline(value, color="grey", linestyle=styles.get(name, "-."), linewidth=1,
-                   label=f"{name} ({value:.2f} s)")
+    draw_baselines(ax, baselines)
     ax.set_xlabel("training time (simulated hours)")
     ax.set_ylabel("episode duration (s)")
     ax.set_title(FIGURE_TITLES.get(task, task))

@@ -195,6 +195,7 @@ def draw_learning_run(
     durations of episodes played by the frozen greedy policies after the run (``greedy``), their mean
     and 95% t-interval at the end of training (gid ``"greedy"``)."""
     from keepaway_lite.curves import binned
+    from keepaway_lite.plots import draw_baselines
 
     check_range("bin_hours", bin_hours, 0.0, None, low_open=True)
     ax.plot(curve.start_hours, curve.duration_s, ".", color="tab:blue", alpha=0.15, markersize=3,
@@ -210,10 +211,7 @@ def draw_learning_run(
         bar = ax.errorbar([curve.hours], [g.mean], yerr=[[g.mean - g.low], [g.high - g.mean]], fmt="s",
                           color="tab:red", capsize=5, label=f"greedy policies after training: {g.mean:.2f} s")
         bar.lines[0].set_gid("greedy")
-    styles = {"random": ":", "pass-k2": "--"}
-    for name, value in (baselines or {}).items():
-        ax.axhline(value, color="grey", linestyle=styles.get(name, "-."), linewidth=1,
-                   label=f"{name} ({value:.2f} s)")
+    draw_baselines(ax, baselines)
     ax.set_xlabel("training time (simulated hours)")
     ax.set_ylabel("episode duration (s)")
     ax.grid(alpha=0.3)

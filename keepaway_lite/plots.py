@@ -33,19 +33,35 @@ def moving_average(y: Sequence[float] | np.ndarray, window: int) -> np.ndarray:
 
 
 def mean_and_band(runs: Sequence[Sequence[float]] | np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean over runs (axis 0) and a normal-approximation band mean +- z * std / sqrt(n).
+    """Mean over runs (axis 0) and the band mean +- q * std / sqrt(n) of the mean.
 
-    ``runs`` has shape (n_runs, N); with one run the band has zero width. Only
-    ``level`` = 0.95 uses the exact constant; other levels in (0, 1) use a normal quantile.
+    ``runs`` has shape (n_runs, N); with one run the band has zero width. For
+    ``level`` = 0.95, q is Student's t quantile with n - 1 degrees of freedom
+    (:func:`keepaway_lite.stats.t975`: few seeds give honest, wide bands); other
+    levels in (0, 1) use the normal quantile.
     """
+    from keepaway_lite.stats import t975
+
     check_range("level", level, 0.0, 1.0, low_open=True, high_open=True)
     a = np.atleast_2d(np.asarray(runs, dtype=float))
     mean = a.mean(axis=0)
     if a.shape[0] < 2:
         return mean, mean.copy(), mean.copy()
-    z = Z95 if level == 0.95 else _normal_quantile(0.5 + level / 2)
-    half = z * a.std(axis=0, ddof=1) / np.sqrt(a.shape[0])
+    q = t975(a.shape[0] - 1) if level == 0.95 else _normal_quantile(0.5 + level / 2)
+    half = q * a.std(axis=0, ddof=1) / np.sqrt(a.shape[0])
     return mean, mean - half, mean + half
+
+
+BASELINE_STYLES: dict[str, str] = {"random": ":", "pass-k2": "--", "hold": "-.", "hand-coded": (0, (5, 1, 1, 1))}  # type: ignore[dict-item]
+"""Line style of each benchmark policy drawn by :func:`draw_baselines`."""
+
+
+def draw_baselines(ax: Any, baselines: Mapping[str, float] | None) -> Any:
+    """Horizontal grey lines at the mean episode duration (s) of each benchmark policy."""
+    for name, value in (baselines or {}).items():
+        ax.axhline(value, color="grey", linestyle=BASELINE_STYLES.get(name, "-."), linewidth=1,
+                   label=f"{name} ({value:.2f} s)")
+    return ax
 
 
 def _normal_quantile(p: float) -> float:

@@ -63,7 +63,7 @@ def test_moving_average_and_band():
     assert moving_average(np.array([[1.0, 3.0], [2.0, 2.0]]), 5) == pytest.approx(np.array([[1.0, 2.0], [2.0, 2.0]]))
     runs = np.array([[0.0, 1.0], [2.0, 3.0]])
     mean, lo, hi = mean_and_band(runs)
-    half = Z95 * np.std(runs, axis=0, ddof=1) / np.sqrt(2)
+    half = 12.706 * np.std(runs, axis=0, ddof=1) / np.sqrt(2)  # Student t, 1 degree of freedom
     assert mean == pytest.approx([1.0, 2.0]) and hi - mean == pytest.approx(half) and mean - lo == pytest.approx(half)
     m1, lo1, hi1 = mean_and_band([[1.0, 2.0]])
     assert np.array_equal(lo1, m1) and np.array_equal(hi1, m1)  # one run: no band

@@ -20,6 +20,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from keepaway_lite._validate import check_int
+from keepaway_lite.stats import mean_ci
 from keepaway_lite.keepaway.config import KeepawayConfig
 from keepaway_lite.keepaway.env import KeepawayEnv
 from keepaway_lite.keepaway.policies import POLICY_NAMES, canonical_policy_name, make_team
@@ -51,7 +52,7 @@ class BaselineResult:
     mean_s: float
     """Mean episode duration, s."""
     ci95_s: float
-    """Half-width of the 95% confidence interval of the mean (normal approximation), s."""
+    """Half-width of the 95% confidence interval of the mean (Student t), s."""
     std_s: float
     """Standard deviation of the durations (ddof = 1), s."""
     turnover_fraction: float
@@ -70,13 +71,11 @@ class BaselineResult:
 
 
 def mean_ci95(values: Sequence[float]) -> tuple[float, float, float]:
-    """(mean, 95% CI half-width, std with ddof = 1) of ``values`` (normal approximation)."""
-    x = np.asarray(values, dtype=float)
-    if x.size == 0:
+    """(mean, 95% CI half-width, std with ddof = 1) of ``values`` (:func:`keepaway_lite.stats.mean_ci`)."""
+    if len(values) == 0:
         raise ValueError("values must not be empty, got 0 values")
-    mean = float(x.mean())
-    std = float(x.std(ddof=1)) if x.size > 1 else 0.0
-    return mean, 1.96 * std / math.sqrt(x.size), std
+    ci = mean_ci(values)
+    return ci.mean, ci.half_width, ci.std
 
 
 def run_baseline(task: str = "3v2", field: float = 25.0, policy: str = "random",
