@@ -52,7 +52,7 @@ def mean_and_band(runs: Sequence[Sequence[float]] | np.ndarray, level: float = 0
     return mean, mean - half, mean + half
 
 
-BASELINE_STYLES: dict[str, str] = {"random": ":", "pass-k2": "--", "hold": "-.", "hand-coded": (0, (5, 1, 1, 1))}  # type: ignore[dict-item]
+BASELINE_STYLES: dict[str, Any] = {"random": ":", "pass-k2": "--", "hold": "-.", "hand-coded": (0, (5, 1, 1, 1))}
 """Line style of each benchmark policy drawn by :func:`draw_baselines`."""
 
 
