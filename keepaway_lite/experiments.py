@@ -129,7 +129,7 @@ PROFILES: dict[str, Profile] = {
     "quick": Profile(
         name="quick", hours=(("3v2", 8.0), ("4v3", 4.0), ("5v4", 4.0)), seeds=3,
         bin_hours=0.25, jump_hours=0.5, final_hours=1.0,
-        thresholds=(("3v2", 10.0), ("4v3", 7.0), ("5v4", 6.5)),
+        thresholds=(("3v2", 7.0), ("4v3", 5.0), ("5v4", 5.0)),
     ),
     # The paper's hours (3v2 30 h, 4v3 50 h, 5v4 30 h) with 5 seeds per arm.
     "paper": Profile(
@@ -514,6 +514,7 @@ def summarise(
             arms[f"{task}/{arm}"] = {
                 "task": task, "arm": arm, "seeds": len(keys),
                 **{name: mean_ci([per_trial[k][name] for k in keys]).as_dict() for name in names},
+                "reached_threshold": sum(math.isfinite(per_trial[k]["time_to_threshold_h"]) for k in keys),
             }
     return {"profile": profile.name, "windows": {t: asdict(profile.windows(t)) for t in TASKS},
             "arms": arms, "trials": per_trial}
@@ -524,17 +525,22 @@ def metrics_table(metrics: TMapping[str, Any]) -> str:
 
     def cell(d: TMapping[str, float], digits: int = 2) -> str:
         if d["mean"] is None or not math.isfinite(d["mean"]):
-            return "never" if d.get("n", 0) else "-"
+            return "never"
         return f"{d['mean']:.{digits}f} [{d['ci_low']:.{digits}f}, {d['ci_high']:.{digits}f}]"
 
+    thresholds = {t: w["threshold_s"] for t, w in metrics.get("windows", {}).items()}
     lines = [
         "| task | arm | seeds | jump-start (s) | asymptote (s) | time to threshold (h) | AUC (s*h) |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, a in metrics["arms"].items():
+        reached = a.get("reached_threshold")
+        ttt = cell(a["time_to_threshold_h"])
+        if reached is not None:
+            ttt += f" ({reached}/{a['seeds']} reach {thresholds.get(a['task'], float('nan')):g} s)"
         lines.append(
             f"| {a['task']} | {a['arm']} | {a['seeds']} | {cell(a['jump_start_s'])} | "
-            f"{cell(a['asymptote_s'])} | {cell(a['time_to_threshold_h'])} | {cell(a['auc_s_h'], 1)} |"
+            f"{cell(a['asymptote_s'])} | {ttt} | {cell(a['auc_s_h'], 1)} |"
         )
     return "\n".join(lines)
 
