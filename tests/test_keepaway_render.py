@@ -331,3 +331,26 @@ def test_episode_ending_only_for_the_recorded_episode():
 def test_episode_ending_on_the_simulator():
     env, frames = _record(seed=5)
     assert render.episode_ending(env, frames) in ("turnover", "out")
+
+
+def test_getopen_grid_marks_the_points_a_taker_blocks():
+    from keepaway_lite.keepaway.config import KeepawayConfig
+
+    config = KeepawayConfig.for_task("3v2", field=25)
+    pts = render.getopen_points(config)
+    assert pts.shape == (25, 2)
+    assert pts.min() == pytest.approx(-12.5 * 0.7) and pts.max() == pytest.approx(12.5 * 0.7)
+    keepers = np.array([[-8.0, -8.0], [8.0, -8.0], [8.0, 8.0]])
+    # takers behind the ball: every lane is open
+    far = StandInFrame(keepers, np.array([[-12.0, -12.0], [-12.0, -11.0]]), np.array([-7.5, -8.0]),
+                       np.zeros(2), np.zeros(3), np.zeros(2), holder=0, pass_target=None)
+    ax = render.draw_getopen_grid(far, config)
+    offsets = {c.get_gid(): len(c.get_offsets()) for c in ax.collections}
+    assert offsets == {"getopen-open": 25, "getopen-blocked": 0}
+    # a taker on the diagonal from the ball blocks the points behind it
+    near = StandInFrame(keepers, np.array([[-4.0, -4.5], [-12.0, -11.0]]), np.array([-7.5, -8.0]),
+                        np.zeros(2), np.zeros(3), np.zeros(2), holder=0, pass_target=None)
+    ax = render.draw_getopen_grid(near, config, cones=True)
+    offsets = {c.get_gid(): len(c.get_offsets()) for c in ax.collections}
+    assert offsets["getopen-blocked"] > 0 and sum(offsets.values()) == 25
+    assert len(visible(ax, "getopen-cone")) == offsets["getopen-blocked"]
