@@ -6,7 +6,6 @@ the recording tests run the real simulator and are skipped until it exists.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -18,28 +17,18 @@ import numpy as np
 import pytest
 
 from keepaway_lite.keepaway import render
+from keepaway_lite.keepaway.env import Frame
 
 
-@dataclass(frozen=True)
-class StandInFrame:
-    """The attributes of keepaway_lite.keepaway.env.Frame, for tests only."""
-
-    keepers: np.ndarray
-    takers: np.ndarray
-    ball: np.ndarray
-    ball_vel: np.ndarray
-    keeper_angles: np.ndarray
-    taker_angles: np.ndarray
-    holder: int | None
-    pass_target: int | None
-    field_length: float = 25.0
-    field_width: float = 25.0
-    cycle: int = 0
-    episode: int = 0
+def StandInFrame(keepers, takers, ball, ball_vel, keeper_angles, taker_angles, holder, pass_target,
+                 field_length: float = 25.0, field_width: float = 25.0, cycle: int = 0, episode: int = 0) -> Frame:
+    """A hand-made env.Frame (positional as the dataclass, the field and counters defaulted)."""
+    return Frame(keepers, takers, ball, ball_vel, keeper_angles, taker_angles, holder, pass_target,
+                 field_length, field_width, cycle, episode)
 
 
 def make_frame(n: int = 3, m: int = 2, *, holder: int | None = 0, pass_target: int | None = None,
-               cycle: int = 7, shift: float = 0.0) -> StandInFrame:
+               cycle: int = 7, shift: float = 0.0) -> Frame:
     rng = np.random.default_rng(n * 10 + m)
     keepers = rng.uniform(-10, 10, size=(n, 2)) + shift
     takers = rng.uniform(-10, 10, size=(m, 2)) - shift
@@ -189,7 +178,7 @@ class FakeEnv:
         self.cycle += 1
         return self.cycle >= 5
 
-    def frame(self) -> StandInFrame:
+    def frame(self) -> Frame:
         return make_frame(cycle=self.cycle)
 
 
