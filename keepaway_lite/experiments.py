@@ -26,9 +26,9 @@ import os
 import shutil
 import sys
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping as TMapping, Sequence
+from typing import Any, Callable, Mapping as TMapping, Sequence
 
 import numpy as np
 
@@ -45,15 +45,6 @@ REUSE_SOURCES: dict[str, tuple[tuple[str, str], ...]] = {
     "4v3": (("3v2", "scratch"),),
     "5v4": (("3v2", "scratch"), ("4v3", "reuse")),
 }
-
-
-def task_sizes(task: str) -> tuple[int, int]:
-    """``"4v3"`` -> (4, 3): keepers and takers."""
-    try:
-        n, m = task.lower().split("v")
-        return int(n), int(m)
-    except ValueError:
-        raise ValueError(f"task must look like '3v2' (keepers v takers), got {task!r}") from None
 
 
 # --------------------------------------------------------------------------- parameters

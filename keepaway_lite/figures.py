@@ -415,7 +415,8 @@ def load_results(out_dir: str | Path) -> Results:
 def table5_text() -> str:
     """Table 5 of the paper, derived from :data:`keepaway_lite.experiments.REUSE_SOURCES`: what each
     keeper does in each task (learn from scratch, reuse its own earlier policies, or not play)."""
-    from keepaway_lite.experiments import REUSE_SOURCES, TASKS, task_sizes
+    from keepaway_lite.experiments import REUSE_SOURCES, TASKS
+    from keepaway_lite.keepaway.config import parse_task as task_sizes
 
     n_max = max(task_sizes(t)[0] for t in TASKS)
     cells: list[list[str]] = []

@@ -1,7 +1,6 @@
 """The referee: turnover counter, ball out of the region, reset slots and rotation."""
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from keepaway_lite.keepaway.config import KeepawayConfig

@@ -57,7 +57,7 @@ def test_cli_json(tmp_path, capsys, monkeypatch):
 # -- keepaway_lite.plots (used by the demo; move to tests/test_plots.py if that file is created) --
 
 def test_moving_average_and_band():
-    from keepaway_lite.plots import Z95, common_grid, mean_and_band, moving_average
+    from keepaway_lite.plots import common_grid, mean_and_band, moving_average
 
     assert moving_average([1.0, 3.0, 5.0, 7.0], 2) == pytest.approx([1.0, 2.0, 4.0, 6.0])
     assert moving_average(np.array([[1.0, 3.0], [2.0, 2.0]]), 5) == pytest.approx(np.array([[1.0, 2.0], [2.0, 2.0]]))

@@ -13,7 +13,6 @@ The policies read the state vector in the order of
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 from typing import Any
 
