@@ -34,6 +34,8 @@ notebooks: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m keepaway_lite bench --task 3v2 --policy hand-coded --cycles 20000
 	$(PY) -m keepaway_lite bench --task 5v4 --policy hand-coded --cycles 20000
+	$(PY) -m keepaway_lite bench --task 3v2 --learning --cycles 20000
+	$(PY) -m keepaway_lite bench --task 5v4 --learning --cycles 20000
 
 ## Before committing notebooks: run them at smoke size and keep only the outputs
 ## nbval compares (cells marked # NBVAL_CHECK_OUTPUT); every other output is removed.

@@ -184,3 +184,11 @@ def test_cli_baselines_and_bench_json(capsys: pytest.CaptureFixture[str]) -> Non
     assert r["cycles"] >= 300 and r["cycles_per_second"] > 0
     assert main(["baselines", "--policy", "nope", "--episodes", "1"]) == 2
     assert "policy must be one of" in capsys.readouterr().err
+
+
+def test_bench_with_learning_keepers_reports_speed_and_memory():
+    from keepaway_lite.keepaway.commands import bench
+
+    r = bench("3v2", cycles=500, seed=1, learning=True)
+    assert r["policy"] == "sarsa-learning" and r["cycles"] >= 500 and r["episodes"] >= 1
+    assert r["cycles_per_second"] > 0 and (r["peak_rss_mb"] is None or r["peak_rss_mb"] > 1)

@@ -52,13 +52,36 @@ def _baselines(args: argparse.Namespace) -> int:
     return 0
 
 
+def _peak_rss_mb() -> float | None:
+    """Peak resident memory of this process so far, MiB (None where the platform does not say)."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not on Windows
+        return None
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return rss / (1024.0 * 1024.0) if sys.platform == "darwin" else rss / 1024.0
+
+
 def bench(task: str = "3v2", field: float = 25.0, policy: str = "hand-coded",
-          cycles: int = 20000, seed: int = 0, config: KeepawayConfig | None = None) -> dict[str, Any]:
-    """Run at least ``cycles`` cycles in whole episodes; cycles/s and episodes/s of one process."""
+          cycles: int = 20000, seed: int = 0, config: KeepawayConfig | None = None,
+          learning: bool = False) -> dict[str, Any]:
+    """Run at least ``cycles`` cycles in whole episodes; cycles/s and episodes/s of one process.
+
+    With ``learning`` the keepers are Sarsa(lambda) learners exploring as in the paper
+    (what a reproduction runs) instead of the benchmark ``policy``.
+    """
     check_int("cycles", cycles, 1)
     cfg = config if config is not None else KeepawayConfig.for_task(task, field)
     env = KeepawayEnv(cfg, seed=seed)
-    team = make_team(canonical_policy_name(policy), cfg, np.random.default_rng(seed + 1))
+    if learning:
+        from keepaway_lite.experiments import LearnParams, make_keepers
+
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed + 1).spawn(cfg.n_keepers)]
+        team = make_keepers(env, LearnParams(field_size=cfg.field_length), [], rngs)
+        policy = "sarsa-learning"
+    else:
+        team = make_team(canonical_policy_name(policy), cfg, np.random.default_rng(seed + 1))
+        policy = canonical_policy_name(policy)
     n = episodes = 0
     t0 = time.perf_counter()
     while n < cycles:
@@ -72,10 +95,10 @@ def bench(task: str = "3v2", field: float = 25.0, policy: str = "hand-coded",
     wall = time.perf_counter() - t0
     cps = n / wall
     target = TARGET_CYCLES_PER_SECOND.get(cfg.task)
-    return {"task": cfg.task, "field": cfg.field_name, "policy": canonical_policy_name(policy),
+    return {"task": cfg.task, "field": cfg.field_name, "policy": policy,
             "cycles": n, "episodes": episodes, "wall_s": wall, "cycles_per_second": cps,
             "episodes_per_second": episodes / wall, "target_cycles_per_second": target,
-            "ratio_to_target": None if target is None else cps / target}
+            "ratio_to_target": None if target is None else cps / target, "peak_rss_mb": _peak_rss_mb()}
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -85,13 +108,13 @@ def _bench(args: argparse.Namespace) -> int:
         import pstats
         prof = cProfile.Profile()
         prof.enable()
-        r = bench(args.task, args.field, args.policy, args.cycles, args.seed, _config(args))
+        r = bench(args.task, args.field, args.policy, args.cycles, args.seed, _config(args), args.learning)
         prof.disable()
         buf = io.StringIO()
         pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(args.profile_top)
         print(buf.getvalue(), file=sys.stderr)
     else:
-        r = bench(args.task, args.field, args.policy, args.cycles, args.seed, _config(args))
+        r = bench(args.task, args.field, args.policy, args.cycles, args.seed, _config(args), args.learning)
     if args.json:
         print(json.dumps(r))
     else:
@@ -137,6 +160,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--policy", default="hand-coded", help="benchmark policy (default: hand-coded)")
     p.add_argument("--cycles", type=int, default=20000, help="cycles to simulate, whole episodes (default: 20000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    p.add_argument("--learning", action="store_true",
+                   help="keepers are Sarsa(lambda) learners (as in a reproduction), not --policy")
     p.add_argument("--profile", action="store_true", help="print a cProfile summary to stderr")
     p.add_argument("--profile-top", type=int, default=25, help="functions in the profile summary (default: 25)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
