@@ -34,6 +34,8 @@ import numpy as np
 
 from keepaway_lite._validate import check_choice, check_int, check_range
 from keepaway_lite.curves import Curve, MetricWindows, read_curve_csv, transfer_metrics, write_curve_csv
+from keepaway_lite.reuse import PRQParams
+from keepaway_lite.sarsa import SarsaParams
 from keepaway_lite.stats import mean_ci
 
 #: The tasks of the paper, in the order they are learned.
@@ -52,33 +54,38 @@ REUSE_SOURCES: dict[str, tuple[tuple[str, str], ...]] = {
 
 @dataclass(frozen=True)
 class LearnParams:
-    """How each keeper learns (the paper's section 4.3 values as defaults)."""
+    """How each keeper learns (the paper's section 4.3 values as defaults).
 
-    alpha: float = field(default=0.125, metadata={"help": "Sarsa step size, divided by the active tiles"})
-    lam: float = field(default=0.5, metadata={"help": "eligibility-trace decay lambda in [0, 1]"})
-    gamma: float = field(default=1.0, metadata={"help": "discount per decision (the paper: 1)"})
+    The learner's and PRQ's values default to, and are validated by,
+    :class:`~keepaway_lite.sarsa.SarsaParams` and :class:`~keepaway_lite.reuse.PRQParams`:
+    this flat view only gathers them for the command line.
+    """
+
+    alpha: float = field(default=SarsaParams.alpha, metadata={"help": "Sarsa step size, divided by the active tiles"})
+    lam: float = field(default=SarsaParams.lam, metadata={"help": "eligibility-trace decay lambda in [0, 1]"})
+    gamma: float = field(default=SarsaParams.gamma, metadata={"help": "discount per decision (the paper: 1)"})
     exploration: str = field(
         default="paper",
         metadata={"help": "'paper': P(greedy) rises from 0 by greedy_step per episode; 'epsilon': fixed epsilon"},
     )
     greedy_step: float = field(default=0.0001, metadata={"help": "paper schedule: P(greedy) added per episode"})
     epsilon: float = field(default=0.01, metadata={"help": "'epsilon' exploration: P(random action)"})
-    psi: float = field(default=1.0, metadata={"help": "pi-reuse: P(past policy) at an episode's first decision"})
-    v: float = field(default=0.95, metadata={"help": "pi-reuse: psi decays by this factor per decision"})
-    tau_step: float = field(default=0.05, metadata={"help": "PRQ: softmax temperature added per episode"})
+    psi: float = field(default=PRQParams.psi, metadata={"help": "pi-reuse: P(past policy) at an episode's first decision"})
+    v: float = field(default=PRQParams.v, metadata={"help": "pi-reuse: psi decays by this factor per decision"})
+    tau_step: float = field(default=PRQParams.tau_step, metadata={"help": "PRQ: softmax temperature added per episode"})
     field_size: float = field(default=25.0, metadata={"help": "side of the square play region, metres"})
 
     def __post_init__(self) -> None:
-        check_range("alpha", self.alpha, 0.0, None, low_open=True)
-        check_range("lam", self.lam, 0.0, 1.0)
-        check_range("gamma", self.gamma, 0.0, 1.0)
+        self.sarsa()
+        PRQParams(psi=self.psi, v=self.v, tau_step=self.tau_step)
         check_choice("exploration", self.exploration, ("paper", "epsilon"))
         check_range("greedy_step", self.greedy_step, 0.0, 1.0)
         check_range("epsilon", self.epsilon, 0.0, 1.0)
-        check_range("psi", self.psi, 0.0, 1.0)
-        check_range("v", self.v, 0.0, 1.0, low_open=True)
-        check_range("tau_step", self.tau_step, 0.0, None)
         check_range("field_size", self.field_size, 5.0, None)
+
+    def sarsa(self) -> SarsaParams:
+        """The learner's parameters."""
+        return SarsaParams(alpha=self.alpha, gamma=self.gamma, lam=self.lam)
 
 
 @dataclass(frozen=True)
@@ -205,9 +212,9 @@ def make_keepers(
 ) -> list[Any]:
     """One learning agent per keeper: PRQ-Learning over its library, or from scratch if it has none."""
     from keepaway_lite.reuse import LearningAgent, PRQAgent
-    from keepaway_lite.sarsa import SarsaLambda, SarsaParams
+    from keepaway_lite.sarsa import SarsaLambda
 
-    sarsa = SarsaParams(alpha=params.alpha, gamma=params.gamma, lam=params.lam)
+    sarsa = params.sarsa()
     agents = []
     for i, rng in enumerate(rngs):
         learner = SarsaLambda.for_env(env, sarsa)
