@@ -24,7 +24,7 @@ from keepaway_lite._validate import check_int
 from keepaway_lite.gridworld import LIBRARY_GOALS, GoalTask, GridWorld
 from keepaway_lite.learners import QLearner, QLearningParams, linear_schedule
 from keepaway_lite.mdp import Task, run_episode
-from keepaway_lite.reuse import EpsilonGreedy, LearningAgent, PiReuse, PolicyLibrary, PRQAgent
+from keepaway_lite.reuse import EpsilonGreedy, LearningAgent, PiReuse, PolicyLibrary, PRQAgent, PRQParams
 
 
 @dataclass(frozen=True)
@@ -37,13 +37,13 @@ class NavigationParams:
     """Episodes of Q-learning from scratch for each library policy."""
     runs: int = field(default=5, metadata={"help": "independent runs per method"})
     """Independent runs per method (for the mean and the 95% band)."""
-    alpha: float = field(default=0.05, metadata={"help": "Q-learning rate"})
+    alpha: float = field(default=QLearningParams.alpha, metadata={"help": "Q-learning rate"})
     """Q-learning learning rate."""
-    psi: float = field(default=1.0, metadata={"help": "pi-reuse psi"})
+    psi: float = field(default=PRQParams.psi, metadata={"help": "pi-reuse psi"})
     """pi-reuse psi_1, in [0, 1]."""
-    v: float = field(default=0.95, metadata={"help": "pi-reuse decay v"})
+    v: float = field(default=PRQParams.v, metadata={"help": "pi-reuse decay v"})
     """pi-reuse decay per step, in (0, 1]."""
-    tau_step: float = field(default=0.05, metadata={"help": "PRQ tau increase per episode"})
+    tau_step: float = field(default=PRQParams.tau_step, metadata={"help": "PRQ tau increase per episode"})
     """PRQ tau increase per episode."""
     new_goal: tuple[int, ...] = field(default=(18, 1), metadata={"help": "the new goal x y"})
     """The new task's goal cell (x, y), near the library goal (15, 2)."""
@@ -52,6 +52,8 @@ class NavigationParams:
         check_int("episodes", self.episodes, 1)
         check_int("library_episodes", self.library_episodes, 1)
         check_int("runs", self.runs, 1)
+        QLearningParams(alpha=self.alpha)
+        PRQParams(psi=self.psi, v=self.v, tau_step=self.tau_step)
 
 
 FAST = NavigationParams(episodes=300, library_episodes=600, runs=2)
