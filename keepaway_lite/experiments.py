@@ -52,6 +52,10 @@ REUSE_SOURCES: dict[str, tuple[tuple[str, str], ...]] = {
 # --------------------------------------------------------------------------- parameters
 
 
+PSI_CLOCKS = ("decision", "cycle")
+"""Choices of :attr:`LearnParams.psi_clock`."""
+
+
 @dataclass(frozen=True)
 class LearnParams:
     """How each keeper learns (the paper's section 4.3 values as defaults).
@@ -71,14 +75,20 @@ class LearnParams:
     greedy_step: float = field(default=0.0001, metadata={"help": "paper schedule: P(greedy) added per episode"})
     epsilon: float = field(default=0.01, metadata={"help": "'epsilon' exploration: P(random action)"})
     psi: float = field(default=PRQParams.psi, metadata={"help": "pi-reuse: P(past policy) at an episode's first decision"})
-    v: float = field(default=PRQParams.v, metadata={"help": "pi-reuse: psi decays by this factor per decision"})
+    v: float = field(default=PRQParams.v, metadata={"help": "pi-reuse: psi decays by this factor per step h (see psi_clock)"})
     tau_step: float = field(default=PRQParams.tau_step, metadata={"help": "PRQ: softmax temperature added per episode"})
+    psi_clock: str = field(
+        default="decision",
+        metadata={"help": "pi-reuse's step h: 'decision' (the keeper's decisions, Table 1 as written) or "
+                          "'cycle' (simulator cycles since the keeper's first decision)"},
+    )
     field_size: float = field(default=25.0, metadata={"help": "side of the square play region, metres"})
 
     def __post_init__(self) -> None:
         self.sarsa()
         PRQParams(psi=self.psi, v=self.v, tau_step=self.tau_step)
         check_choice("exploration", self.exploration, ("paper", "epsilon"))
+        check_choice("psi_clock", self.psi_clock, PSI_CLOCKS)
         check_range("greedy_step", self.greedy_step, 0.0, 1.0)
         check_range("epsilon", self.epsilon, 0.0, 1.0)
         check_range("field_size", self.field_size, 5.0, None)
@@ -215,13 +225,14 @@ def make_keepers(
     from keepaway_lite.sarsa import SarsaLambda
 
     sarsa = params.sarsa()
+    step_seconds = env.config.cycle_seconds if params.psi_clock == "cycle" else None
     agents = []
     for i, rng in enumerate(rngs):
         learner = SarsaLambda.for_env(env, sarsa)
         lib = list(libraries[i]) if i < len(libraries) else []
         if lib:
             agents.append(PRQAgent(learner, lib, rng, psi=params.psi, v=params.v, tau0=0.0,
-                                   tau_step=params.tau_step))
+                                   tau_step=params.tau_step, step_seconds=step_seconds))
         else:
             agents.append(LearningAgent(learner, scratch_strategy(params), rng))
     return agents

@@ -292,12 +292,12 @@ def mapped_team(
 
 def play_team(task: str, team: Sequence[Any], episodes: int, seed: int = 0, field_size: float = 25.0) -> np.ndarray:
     """Durations (s) of ``episodes`` episodes of ``team`` on ``task`` (an env seeded with ``seed``)."""
+    from keepaway_lite.keepaway.calibration import play_episodes
     from keepaway_lite.keepaway.config import KeepawayConfig
     from keepaway_lite.keepaway.env import KeepawayEnv
 
-    check_int("episodes", episodes, 1)
     env = KeepawayEnv(KeepawayConfig.for_task(task, field_size), seed=seed)
-    return np.array([env.run_episode(team).seconds for _ in range(episodes)])
+    return np.array([log.seconds for log in play_episodes(env, team, episodes)])
 
 
 def compare_policies(

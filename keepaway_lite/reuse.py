@@ -225,14 +225,22 @@ class LearningAgent:
     ``gamma`` (default: ``learner.gamma``, else 1) with h counting this agent's own
     decisions, so the reward of decision h is discounted by gamma^(h-1).
     ``strategy`` may be replaced between episodes (PRQ does).
+
+    The step index the strategy sees (pi-reuse's h in psi_h = psi v^(h-1)) counts this
+    agent's decisions. With ``step_seconds`` set, for an SMDP whose reward is the time a
+    decision lasted (Keepaway), it counts time instead: h = 1 + the time since the
+    agent's first decision in units of ``step_seconds`` (0.1 s: simulator cycles).
     """
 
     def __init__(self, learner: Learner, strategy: Strategy, rng: np.random.Generator,
-                 gamma: float | None = None) -> None:
+                 gamma: float | None = None, step_seconds: float | None = None) -> None:
         self.learner = learner
         self.rng = rng
         self.gamma = float(getattr(learner, "gamma", 1.0) if gamma is None else gamma)
         check_range("gamma", self.gamma, 0.0, 1.0)
+        if step_seconds is not None:
+            check_range("step_seconds", step_seconds, 0.0, low_open=True)
+        self.step_seconds = step_seconds
         self.strategy = strategy
         self.history: list[EpisodeRecord] = []
         self._reset_episode()
@@ -260,7 +268,8 @@ class LearningAgent:
 
     def _choose(self, state: State) -> int:
         self.h += 1
-        action, source = self.strategy.choose(state, self.learner.q_values(state), self.h, self.rng)
+        h = self.h if self.step_seconds is None else 1 + int(round(self._undiscounted / self.step_seconds))
+        action, source = self.strategy.choose(state, self.learner.q_values(state), h, self.rng)
         self.sources.append(source)
         self._state, self._action = state, action
         return action
@@ -387,11 +396,12 @@ class PRQAgent:
     discounted return (over this agent's decisions), W_j <- (W_j U_j + R)/(U_j + 1),
     U_j += 1, tau += tau_step. All W start at 0 and tau at tau0: an untried policy keeps
     W = 0 while tau grows, so early lock-in can happen (watch ``history``).
+    ``step_seconds``: pi-reuse's clock (:class:`LearningAgent`); None counts decisions.
     """
 
     def __init__(self, learner: Learner, library: PolicyLibrary | Sequence[Policy], rng: np.random.Generator,
                  psi: float = 1.0, v: float = 0.95, tau0: float = 0.0, tau_step: float = 0.05,
-                 gamma: float | None = None) -> None:
+                 gamma: float | None = None, step_seconds: float | None = None) -> None:
         self.params = PRQParams(psi, v, tau0, tau_step)
         self.library = library if isinstance(library, PolicyLibrary) else PolicyLibrary(library)
         for i, p in enumerate(self.library):
@@ -400,7 +410,7 @@ class PRQAgent:
         self.rng = rng
         self._greedy = Greedy()
         self._reuse = [PiReuse(p, psi, v) for p in self.library]
-        self.agent = LearningAgent(learner, self._greedy, rng, gamma)
+        self.agent = LearningAgent(learner, self._greedy, rng, gamma, step_seconds)
         n = len(self.library) + 1
         self.w = np.zeros(n)
         self.counts = np.zeros(n, dtype=int)

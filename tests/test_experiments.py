@@ -117,11 +117,23 @@ def test_trials_run_on_a_local_dask_cluster_through_the_same_interface(tmp_path)
         np.testing.assert_array_equal(a.duration_s, b.duration_s)
 
 
+def test_psi_clock_reaches_the_reusing_keepers(tmp_path):
+    """--psi-clock cycle: the PRQ keepers' pi-reuse counts 0.1 s cycles; the scratch keeper is untouched."""
+    t32 = ex.learn("3v2", 0.01, 0)
+    ex.save_outcome(t32, tmp_path / "a", "3v2", 0)
+    for clock, expected in (("decision", None), ("cycle", 0.1)):
+        out = ex.learn("4v3", 0.01, 0, params=ex.LearnParams(psi_clock=clock), library_sources=[tmp_path / "a"])
+        assert [a.agent.step_seconds for a in out.agents[:3]] == [expected] * 3
+        assert out.agents[3].step_seconds is None
+
+
 def test_bad_input_is_refused_and_nothing_is_overwritten(tmp_path):
     with pytest.raises(ValueError, match=r"lam must be in \[0, 1\], got 1.5"):
         ex.LearnParams(lam=1.5)
     with pytest.raises(ValueError, match=r"alpha must be in \(0, inf\)"):
         ex.LearnParams(alpha=0.0)
+    with pytest.raises(ValueError, match=r"psi_clock must be one of 'decision', 'cycle', got 'hour'"):
+        ex.LearnParams(psi_clock="hour")
     out = ex.learn("3v2", 0.01, 0)
     ex.save_outcome(out, tmp_path, "3v2", 0)
     before = (tmp_path / "keeper1.npz").read_bytes()

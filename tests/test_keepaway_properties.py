@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -70,13 +71,16 @@ def test_random_play_is_sound(seed: int, task: str, field: float, p_bias: float,
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)
-@given(seed=st.integers(0, 2**31 - 1), n=st.integers(3, 6), m=st.integers(3, 5))
-def test_most_open_keeper_matches_the_cone_definition(seed: int, n: int, m: int) -> None:
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(3, 6), m=st.integers(3, 5),
+       rule=st.sampled_from(["framework", "most-open"]))
+def test_most_open_keeper_matches_the_cone_definition(seed: int, n: int, m: int, rule: str) -> None:
     """The shared angle-form cone count agrees with WorldModel::getNrInSetInCone's
-    projection form (in_pass_cone) on random positions."""
+    projection form (in_pass_cone) on random positions, and the marked keeper follows
+    markMostOpenOpponent: the first keeper by number with the fewest takers in its lane,
+    the ball's keeper counting 0 ("framework"), or the same over the other keepers."""
     from keepaway_lite.keepaway.skills import in_pass_cone
 
-    cfg = KeepawayConfig(n_keepers=n, n_takers=m)
+    cfg = KeepawayConfig(n_keepers=n, n_takers=m, mark_rule=rule)
     env = KeepawayEnv(cfg, seed=seed)
     rng = np.random.default_rng(seed)
     players = [tuple(p) for p in rng.uniform(-12, 12, (n + m, 2))]
@@ -86,7 +90,29 @@ def test_most_open_keeper_matches_the_cone_definition(seed: int, n: int, m: int)
     holder = info.fastest_keeper
     fx, fy = players[holder]
     counts = {k: sum(in_pass_cone(fx, fy, *players[k], *players[t], cfg.pass_cone_width)
-                     for t in range(n, n + m)) for k in range(n) if k != holder}
-    best = min(counts, key=lambda k: (counts[k], k))
-    got = env.skills.most_open_keeper(info)
-    assert counts[got] == counts[best]
+                     for t in range(n, n + m)) if k != holder else 0 for k in range(n)}
+    assert env.skills.pass_lane_counts(info) == [counts[k] for k in range(n)]
+    candidates = [k for k in range(n) if rule == "framework" or k != holder]
+    expected = min(candidates, key=lambda k: (counts[k], k))
+    assert env.skills.most_open_keeper(info) == expected
+    if rule == "framework":
+        # the ball's keeper is marked exactly when no keeper numbered before it has an open lane
+        assert (expected == holder) == all(counts[k] > 0 for k in range(holder))
+
+
+@pytest.mark.parametrize("ball,shift", [((6.0, 0.0), 1.0), ((1.5, 0.5), 1.0), ((-3.0, 4.0), 0.0)])
+def test_marking_point_is_mark_distance_from_the_shifted_keeper_toward_the_ball(ball, shift) -> None:
+    """getMarkingPosition(MARK_BALL): 4 m from (keeper + shift along x) on the ray to the ball,
+    past the ball when the ball is nearer than 4 m (no clipping)."""
+    cfg = KeepawayConfig(n_keepers=4, n_takers=3, mark_x_shift=shift)
+    env = KeepawayEnv(cfg, seed=0)
+    players = [(0.0, 0.0), (8.0, 8.0), (-8.0, 8.0), (8.0, -8.0), (5.0, 5.0), (6.0, 6.0), (-5.0, -5.0)]
+    env.begin_episode([RandomActions(4, np.random.default_rng(0), 0, 0.0) for _ in range(4)])
+    env.place(players, ball)
+    mx, my = env.skills.marking_point(0)
+    kx, ky = shift, 0.0
+    assert math.hypot(mx - kx, my - ky) == pytest.approx(cfg.mark_distance)
+    ux, uy = ball[0] - kx, ball[1] - ky
+    norm = math.hypot(ux, uy)
+    assert (mx - kx) * uy / norm - (my - ky) * ux / norm == pytest.approx(0.0, abs=1e-12)  # on the line
+    assert (mx - kx) * ux + (my - ky) * uy > 0  # toward the ball

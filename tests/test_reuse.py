@@ -194,6 +194,42 @@ def test_smdp_return_counts_own_decisions():
     assert rec.discounted_return == pytest.approx(2.0 + 0.5 * 4.0)
 
 
+class RecordingStrategy:
+    """Greedy, and records the step index h it is given."""
+
+    def __init__(self):
+        self.hs = []
+
+    def begin_episode(self):
+        pass
+
+    def choose(self, state, q_values, h, rng):
+        self.hs.append(h)
+        return int(np.argmax(q_values)), "greedy"
+
+
+@pytest.mark.parametrize("step_seconds,expected", [(None, [1, 2, 3, 1, 2]), (0.1, [1, 4, 6, 1, 11])])
+def test_step_index_counts_decisions_or_time(step_seconds, expected):
+    """h counts decisions by default; with step_seconds it is 1 + the time since the agent's first
+    decision in those units (Keepaway: rewards are seconds, 0.1 s a cycle), reset each episode."""
+    strategy = RecordingStrategy()
+    agent = LearningAgent(FakeLearner(True), strategy, np.random.default_rng(0), step_seconds=step_seconds)
+    agent.start(0)
+    agent.step(0.3, 1)
+    agent.step(0.2, 2)
+    agent.end(0.1)
+    agent.start(0)
+    agent.step(1.0, 1)
+    agent.end(0.4)
+    assert strategy.hs == expected
+    assert [r.decisions for r in agent.history] == [3, 2]  # decisions are still decisions
+
+
+def test_bad_step_seconds():
+    with pytest.raises(ValueError, match="step_seconds"):
+        LearningAgent(FakeLearner(True), Greedy(), np.random.default_rng(0), step_seconds=0.0)
+
+
 def test_epsilon_greedy_schedule_per_episode():
     strat = EpsilonGreedy(lambda k: min(1.0, 0.25 * k))
     agent = LearningAgent(FakeLearner(False), strat, np.random.default_rng(0))

@@ -1,6 +1,6 @@
 """Benchmark policies on the Keepaway tasks: mean episode durations with 95% CIs.
 
-``run_baseline`` plays one policy on one task; ``calibrate`` runs every policy
+``play_episodes`` plays a team on an env; ``run_baseline`` plays one policy on one task; ``calibrate`` runs every policy
 (random, hold, Pass K2, hand-coded) on 3v2, 4v3 and 5v4 on 25 x 25 and 3v2 on
 20 x 20, writes ``data/calibration.json`` and returns the rows; ``markdown_table``
 formats them. The published figures the simulator is compared with are in
@@ -78,6 +78,12 @@ def mean_ci95(values: Sequence[float]) -> tuple[float, float, float]:
     return ci.mean, ci.half_width, ci.std
 
 
+def play_episodes(env: KeepawayEnv, team: Sequence[object], episodes: int) -> list:
+    """Play ``episodes`` episodes of ``team`` (one Agent per keeper) on ``env``; their EpisodeLogs."""
+    check_int("episodes", episodes, 1)
+    return [env.run_episode(team) for _ in range(episodes)]
+
+
 def run_baseline(task: str = "3v2", field: float = 25.0, policy: str = "random",
                  episodes: int = 1000, seed: int = 0,
                  config: KeepawayConfig | None = None) -> BaselineResult:
@@ -88,16 +94,12 @@ def run_baseline(task: str = "3v2", field: float = 25.0, policy: str = "random",
     env_seed, policy_seed = np.random.SeedSequence(seed).spawn(2)
     env = KeepawayEnv(cfg, seed=int(env_seed.generate_state(1)[0]))
     team = make_team(name, cfg, np.random.default_rng(policy_seed))
-    durations = np.empty(episodes)
-    turnovers = 0
-    cycles = 0
     t0 = time.perf_counter()
-    for e in range(episodes):
-        log = env.run_episode(team)
-        durations[e] = log.seconds
-        cycles += log.cycles
-        turnovers += log.ended_by == "turnover"
+    logs = play_episodes(env, team, episodes)
     wall = time.perf_counter() - t0
+    durations = np.array([log.seconds for log in logs])
+    turnovers = sum(log.ended_by == "turnover" for log in logs)
+    cycles = sum(log.cycles for log in logs)
     mean, ci, std = mean_ci95(durations)
     return BaselineResult(cfg.task, cfg.field_name, name, episodes, mean, ci, std,
                           turnovers / episodes, cycles, seed, wall)

@@ -12,7 +12,10 @@ import math
 import re
 from dataclasses import dataclass, field, fields
 
-from keepaway_lite._validate import check_int, check_range
+from keepaway_lite._validate import check_choice, check_int, check_range
+
+MARK_RULES = ("framework", "most-open")
+"""Choices of :attr:`KeepawayConfig.mark_rule`."""
 
 _TASK_RE = re.compile(r"^\s*(\d+)\s*v(?:s)?\s*(\d+)\s*$", re.IGNORECASE)
 
@@ -92,8 +95,15 @@ class KeepawayConfig:
     getopen_margin: float = _f(0.15, "GetOpen grid margin on each side, fraction of L and W.")
     getopen_buffer: float = _f(1.5, "GetOpen: within this of the point, turn to the ball, m.")
     pass_cone_width: float = _f(0.3, "Pass cone half width per metre along the line.")
+    mark_rule: str = field(default="framework", metadata={"help": (
+        "Which keeper a marking taker marks: 'framework' (markMostOpenOpponent: the first keeper by "
+        "number with the fewest takers in its pass cone, the ball's keeper counting as open) or "
+        "'most-open' (the keeper other than the ball's with the fewest, ties to the lowest number).")})
     mark_distance: float = _f(4.0, "A marking taker stands this far from its keeper toward the ball, m.")
-    mark_turn_angle: float = _f(30.0, "Marking takers turn instead of dash above this angle error, degrees.")
+    mark_x_shift: float = _f(1.0, "The marked position is first moved this far along +x (UvA getMarkingPosition), m.")
+    mark_turn_angle: float = _f(25.0, "Marking takers turn instead of dash above this angle error, degrees.")
+    mark_near_distance: float = _f(2.0, "Within this of its marking point a taker turns instead of moving, m.")
+    mark_face_angle: float = _f(80.0, "Near its point a marking taker faces its keeper +- this angle, toward the ball, deg.")
     handcoded_hold_distance: float = _f(5.0, "Hand-coded policy: hold when the nearest taker is farther, m.")
     handcoded_hold_score: float = _f(90.0, "Hand-coded policy: score of HoldBall (alpha).")
     handcoded_dist_weight: float = _f(4.0, "Hand-coded policy: weight of the target's taker distance (beta).")
@@ -137,8 +147,12 @@ class KeepawayConfig:
         check_range("getopen_margin", self.getopen_margin, 0.0, 0.5, high_open=True)
         check_range("getopen_buffer", self.getopen_buffer, 0.0)
         check_range("pass_cone_width", self.pass_cone_width, 0.0)
+        check_choice("mark_rule", self.mark_rule, MARK_RULES)
         check_range("mark_distance", self.mark_distance, 0.0)
+        check_range("mark_x_shift", self.mark_x_shift, -5.0, 5.0)
         check_range("mark_turn_angle", self.mark_turn_angle, 0.0, 180.0)
+        check_range("mark_near_distance", self.mark_near_distance, 0.0)
+        check_range("mark_face_angle", self.mark_face_angle, 0.0, 180.0)
         check_range("handcoded_hold_distance", self.handcoded_hold_distance, 0.0)
 
     # -- derived quantities -----------------------------------------------------

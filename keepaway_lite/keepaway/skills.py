@@ -28,10 +28,15 @@ sends it zig-zagging: with the framework's prediction and HoldBall's
 shielding side taken from the taker's heading, takers and holder locked into
 a turn-for-turn loop); the framework's memory of the previous intercept
 point is not modelled; kickTo ignores the ball-hits-the-kicker correction;
-freezeBall does not check that the frozen ball stays kickable; a marking
-taker turns to the ball within ``getopen_buffer`` of its marking point;
+freezeBall does not check that the frozen ball stays kickable;
 HoldBall's "ball already at the spot" test uses the spot itself (the
 framework compares with a point 0.7 m away at the relative angle).
+
+Marking (the takers beyond the two closest to the ball) follows
+markMostOpenOpponent as written, quirks included: its candidates are all the
+keepers, the ball's keeper among them (its own pass cone is empty), so with
+``mark_rule = "framework"`` a taker often marks the keeper on the ball;
+``"most-open"`` is the reading that skips it (the kit's default before 0.2).
 """
 from __future__ import annotations
 
@@ -571,9 +576,15 @@ class Skills:
         else:
             self.get_open(i, info)
 
-    def most_open_keeper(self, info: CycleInfo) -> int:
-        """The keeper, other than the one with the ball, with the fewest takers in the
-        pass cone from it (markMostOpenOpponent; ties to the lowest number)."""
+    def pass_lane_counts(self, info: CycleInfo) -> list[int]:
+        """Takers in the pass cone from the fastest keeper to each keeper (0 for itself).
+
+        WorldModel::getNrInSetInCone from ``posFrom`` = the fastest keeper's position:
+        a taker counts when its distance to the line is under ``pass_cone_width`` times
+        the distance of its foot from the start, the foot lies between the two ends and
+        the taker is nearer the start than the keeper. The degenerate cone to the fastest
+        keeper itself holds nobody.
+        """
         w = self.world
         nk, nt = self.n_k, self.n_t
         holder = info.fastest_keeper
@@ -583,21 +594,70 @@ class Skills:
         for t in range(nk, nk + nt):
             tx, ty = w.px[t] - fx, w.py[t] - fy
             tks.append((math.atan2(ty, tx), math.hypot(tx, ty)))
-        best, best_n = -1, nt + 1
+        counts = []
         for k in range(nk):
-            if k == holder:
-                continue
-            kx, ky = w.px[k] - fx, w.py[k] - fy
-            length = math.hypot(kx, ky)
-            phi = math.atan2(ky, kx)
             cnt = 0
-            for theta, r in tks:
-                d = abs((phi - theta + math.pi) % (2.0 * math.pi) - math.pi)
-                if 0.0 < r < length and d < half:
-                    cnt += 1
-            if cnt < best_n:
-                best, best_n = k, cnt
-        return best
+            if k != holder:
+                kx, ky = w.px[k] - fx, w.py[k] - fy
+                length = math.hypot(kx, ky)
+                phi = math.atan2(ky, kx)
+                for theta, r in tks:
+                    d = abs((phi - theta + math.pi) % (2.0 * math.pi) - math.pi)
+                    if 0.0 < r < length and d < half:
+                        cnt += 1
+            counts.append(cnt)
+        return counts
+
+    def most_open_keeper(self, info: CycleInfo) -> int:
+        """The keeper the marking takers mark (``mark_rule``).
+
+        ``"framework"`` (BasicPlayer::markMostOpenOpponent): over all keepers in number
+        order, the ball's keeper included, the first with the fewest takers in its pass
+        cone (:meth:`pass_lane_counts`). The ball's keeper always counts 0, so it is
+        marked unless a keeper with a lower number has an open lane.
+        ``"most-open"``: the same count over the other keepers only, ties to the lowest number.
+        """
+        counts = self.pass_lane_counts(info)
+        holder = info.fastest_keeper
+        if self.cfg.mark_rule == "most-open":
+            others = [k for k in range(self.n_k) if k != holder]
+            return min(others, key=lambda k: (counts[k], k))
+        return min(range(self.n_k), key=lambda k: (counts[k], k))
+
+    def marking_point(self, keeper: int) -> tuple[float, float]:
+        """getMarkingPosition(MARK_BALL): ``mark_distance`` from the keeper, moved by
+        ``mark_x_shift`` along x, toward the ball (beyond the ball when it is nearer)."""
+        w = self.world
+        cfg = self.cfg
+        kx, ky = w.px[keeper] + cfg.mark_x_shift, w.py[keeper]
+        dx, dy = w.bx - kx, w.by - ky
+        d = math.hypot(dx, dy)
+        if d == 0.0:
+            return kx, ky
+        return kx + dx / d * cfg.mark_distance, ky + dy / d * cfg.mark_distance
+
+    def mark(self, i: int, keeper: int) -> None:
+        """BasicPlayer::mark(keeper, mark_distance, MARK_BALL) for taker ``i``.
+
+        The marking point is ``mark_distance`` from the keeper's position (moved by
+        ``mark_x_shift`` along x first, getMarkingPosition's "assume he moves to the goal
+        line") toward the ball. Within ``mark_near_distance`` of it the taker turns to face
+        ``mark_face_angle`` off the direction to the keeper, on the ball's side; else it
+        moves there (moveToPos with ``mark_turn_angle``, dashing back within 3 m).
+        """
+        w = self.world
+        cfg = self.cfg
+        mx, my = self.marking_point(keeper)
+        px, py = w.px[i], w.py[i]
+        if math.hypot(mx - px, my - py) < cfg.mark_near_distance:
+            ang_opp = math.atan2(w.py[keeper] - py, w.px[keeper] - px) * _RAD
+            ang_ball = math.atan2(w.by - py, w.bx - px) * _RAD
+            # isAngInInterval(angBall, angOpp, angOpp + 180): the ball lies counter-clockwise of the keeper
+            ball_ccw = 0.0 < normalize_angle(ang_ball - ang_opp) < 180.0
+            a = (ang_opp + (cfg.mark_face_angle if ball_ccw else -cfg.mark_face_angle)) * _DEG
+            self.turn_to_point(i, w.px[i] + w.vx[i] + math.cos(a), w.py[i] + w.vy[i] + math.sin(a))
+        else:
+            self.move_to(i, mx, my, cfg.mark_turn_angle, 3.0)
 
     def _taker_shared(self, info: CycleInfo) -> tuple[list[int], int, int]:
         """(takers by ball distance, the closest player to the ball, the keeper to mark)."""
@@ -621,18 +681,7 @@ class Skills:
             self.hold_ball(i, info, cfg.taker_hold_ratio)
             return
         if self.n_t > 2 and i != takers[0] and i != takers[1]:
-            kx, ky = w.px[mark], w.py[mark]
-            dx, dy = w.bx - kx, w.by - ky
-            d = math.hypot(dx, dy)
-            if d > 0:
-                mx = kx + dx / d * min(cfg.mark_distance, d)
-                my = ky + dy / d * min(cfg.mark_distance, d)
-            else:
-                mx, my = kx, ky
-            if math.hypot(mx - w.px[i], my - w.py[i]) < cfg.getopen_buffer:
-                self.turn_to_point(i, w.bx, w.by)
-            else:
-                self.move_to(i, mx, my, cfg.mark_turn_angle, 3.0)
+            self.mark(i, mark)
             return
         # a taker-mate has the ball (the closest player to it is another taker, in range)
         if closest >= nk and closest != i and info.kickable[closest]:
