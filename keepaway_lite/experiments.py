@@ -532,9 +532,11 @@ def summarise(
 def metrics_table(metrics: TMapping[str, Any]) -> str:
     """The metrics as a markdown table (mean [95% CI] across seeds)."""
 
-    def cell(d: TMapping[str, float], digits: int = 2) -> str:
+    def cell(d: TMapping[str, float], digits: int = 2, n: int | None = None) -> str:
         if d["mean"] is None or not math.isfinite(d["mean"]):
             return "never"
+        if n is not None and n < 2:  # one seed: a value, no interval
+            return f"{d['mean']:.{digits}f}"
         return f"{d['mean']:.{digits}f} [{d['ci_low']:.{digits}f}, {d['ci_high']:.{digits}f}]"
 
     thresholds = {t: w["threshold_s"] for t, w in metrics.get("windows", {}).items()}
@@ -544,7 +546,7 @@ def metrics_table(metrics: TMapping[str, Any]) -> str:
     ]
     for name, a in metrics["arms"].items():
         reached = a.get("reached_threshold")
-        ttt = cell(a["time_to_threshold_h"])
+        ttt = cell(a["time_to_threshold_h"], n=reached)
         if reached is not None:
             ttt += f" ({reached}/{a['seeds']} reach {thresholds.get(a['task'], float('nan')):g} s)"
         lines.append(

@@ -103,6 +103,23 @@ def test_reproduce_writes_figures_metrics_and_strict_json(tmp_path):
     assert "| 4v3 | reuse |" in ex.metrics_table(m)
 
 
+def test_metrics_table_gives_no_interval_for_a_threshold_one_seed_reached():
+    def stat(mean, low, high):
+        return {"mean": mean, "ci_low": low, "ci_high": high}
+
+    arm = {"task": "4v3", "arm": "reuse", "seeds": 5, "jump_start_s": stat(5.0, 4.9, 5.1),
+           "asymptote_s": stat(7.0, 6.5, 7.5), "auc_s_h": stat(300.0, 290.0, 310.0)}
+    metrics = {"windows": {"4v3": {"threshold_s": 9.0}}, "arms": {
+        "a": {**arm, "time_to_threshold_h": stat(50.0, 50.0, 50.0), "reached_threshold": 1},
+        "b": {**arm, "time_to_threshold_h": stat(20.0, 18.0, 22.0), "reached_threshold": 3},
+        "c": {**arm, "time_to_threshold_h": stat(float("nan"), float("nan"), float("nan")), "reached_threshold": 0},
+    }}
+    rows = ex.metrics_table(metrics).splitlines()[2:]
+    assert "| 50.00 (1/5 reach 9 s) |" in rows[0]
+    assert "| 20.00 [18.00, 22.00] (3/5 reach 9 s) |" in rows[1]
+    assert "| never (0/5 reach 9 s) |" in rows[2]
+
+
 def test_trials_run_on_a_local_dask_cluster_through_the_same_interface(tmp_path):
     distributed = pytest.importorskip("distributed")
     trials = [t for t in ex.table5_trials(TINY, [0]) if t.task != "5v4"]

@@ -100,7 +100,8 @@ class KeepawayConfig:
         "number with the fewest takers in its pass cone, the ball's keeper counting as open) or "
         "'most-open' (the keeper other than the ball's with the fewest, ties to the lowest number).")})
     mark_distance: float = _f(4.0, "A marking taker stands this far from its keeper toward the ball, m.")
-    mark_x_shift: float = _f(1.0, "The marked position is first moved this far along +x (UvA getMarkingPosition), m.")
+    mark_x_shift: float = _f(1.0, "The marked keeper's position is first moved this far along +x, m (UvA "
+                             "getMarkingPosition: 1 m toward the takers' goal line; they are the server's right team).")
     mark_turn_angle: float = _f(25.0, "Marking takers turn instead of dash above this angle error, degrees.")
     mark_near_distance: float = _f(2.0, "Within this of its marking point a taker turns instead of moving, m.")
     mark_face_angle: float = _f(80.0, "Near its point a marking taker faces its keeper +- this angle, toward the ball, deg.")
