@@ -77,6 +77,10 @@ class LearnParams:
     psi: float = field(default=PRQParams.psi, metadata={"help": "pi-reuse: P(past policy) at an episode's first decision"})
     v: float = field(default=PRQParams.v, metadata={"help": "pi-reuse: psi decays by this factor per step h (see psi_clock)"})
     tau_step: float = field(default=PRQParams.tau_step, metadata={"help": "PRQ: softmax temperature added per episode"})
+    p_min: float = field(
+        default=PRQParams.p_min,
+        metadata={"help": "PRQ: floor on each choice's probability, in [0, 1/n] (not in the paper: 0)"},
+    )
     psi_clock: str = field(
         default="decision",
         metadata={"help": "pi-reuse's step h: 'decision' (the keeper's decisions, Table 1 as written) or "
@@ -86,7 +90,7 @@ class LearnParams:
 
     def __post_init__(self) -> None:
         self.sarsa()
-        PRQParams(psi=self.psi, v=self.v, tau_step=self.tau_step)
+        PRQParams(psi=self.psi, v=self.v, tau_step=self.tau_step, p_min=self.p_min)
         check_choice("exploration", self.exploration, ("paper", "epsilon"))
         check_choice("psi_clock", self.psi_clock, PSI_CLOCKS)
         check_range("greedy_step", self.greedy_step, 0.0, 1.0)
@@ -232,7 +236,7 @@ def make_keepers(
         lib = list(libraries[i]) if i < len(libraries) else []
         if lib:
             agents.append(PRQAgent(learner, lib, rng, psi=params.psi, v=params.v, tau0=0.0,
-                                   tau_step=params.tau_step, step_seconds=step_seconds))
+                                   tau_step=params.tau_step, step_seconds=step_seconds, p_min=params.p_min))
         else:
             agents.append(LearningAgent(learner, scratch_strategy(params), rng))
     return agents

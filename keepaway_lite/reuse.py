@@ -48,9 +48,18 @@ def softmax(x: np.ndarray) -> np.ndarray:
     return e / e.sum()
 
 
-def selection_probabilities(w: np.ndarray, tau: float) -> np.ndarray:
-    """PRQ's P(Pi_j) = exp(tau W_j) / sum_p exp(tau W_p) (Table 2), stable for large tau * W."""
-    return softmax(tau * np.asarray(w, dtype=float))
+def selection_probabilities(w: np.ndarray, tau: float, p_min: float = 0.0) -> np.ndarray:
+    """PRQ's P(Pi_j) = exp(tau W_j) / sum_p exp(tau W_p) (Table 2), stable for large tau * W.
+
+    With ``p_min`` > 0 (not in the paper) every choice keeps at least that much:
+    P = p_min + (1 - n p_min) softmax(tau W), for n choices; ``p_min`` in [0, 1/n].
+    """
+    w = np.asarray(w, dtype=float)
+    p = softmax(tau * w)
+    if p_min:
+        check_range("p_min", p_min, 0.0, 1.0 / len(w))
+        p = p_min + (1.0 - len(w) * p_min) * p
+    return p
 
 
 def running_mean(mean: float, count: int, value: float) -> float:
@@ -364,11 +373,14 @@ class PRQParams:
     """Initial tau (>= 0); P(Pi_j) is proportional to exp(tau W_j)."""
     tau_step: float = field(default=0.05, metadata={"help": "increase of tau per episode, >= 0"})
     """Increase of tau after each episode (>= 0); the paper: 0.05."""
+    p_min: float = field(default=0.0, metadata={"help": "floor on every choice's probability (0: the paper)"})
+    """Not in the paper: every choice keeps at least this probability, in [0, 1/n] for n choices."""
 
     def __post_init__(self) -> None:
         PiReuseParams(self.psi, self.v)
         check_range("tau0", self.tau0, 0.0, None)
         check_range("tau_step", self.tau_step, 0.0, None)
+        check_range("p_min", self.p_min, 0.0, 0.5)
 
 
 @dataclass(frozen=True)
@@ -397,12 +409,13 @@ class PRQAgent:
     U_j += 1, tau += tau_step. All W start at 0 and tau at tau0: an untried policy keeps
     W = 0 while tau grows, so early lock-in can happen (watch ``history``).
     ``step_seconds``: pi-reuse's clock (:class:`LearningAgent`); None counts decisions.
+    ``p_min`` (not in the paper; 0 by default): a floor under every P(Pi_j), in [0, 1/(n+1)].
     """
 
     def __init__(self, learner: Learner, library: PolicyLibrary | Sequence[Policy], rng: np.random.Generator,
                  psi: float = 1.0, v: float = 0.95, tau0: float = 0.0, tau_step: float = 0.05,
-                 gamma: float | None = None, step_seconds: float | None = None) -> None:
-        self.params = PRQParams(psi, v, tau0, tau_step)
+                 gamma: float | None = None, step_seconds: float | None = None, p_min: float = 0.0) -> None:
+        self.params = PRQParams(psi, v, tau0, tau_step, p_min)
         self.library = library if isinstance(library, PolicyLibrary) else PolicyLibrary(library)
         for i, p in enumerate(self.library):
             check_policy_domain(p, learner.domain, f"library policy {i + 1}")
@@ -412,6 +425,7 @@ class PRQAgent:
         self._reuse = [PiReuse(p, psi, v) for p in self.library]
         self.agent = LearningAgent(learner, self._greedy, rng, gamma, step_seconds)
         n = len(self.library) + 1
+        check_range("p_min", p_min, 0.0, 1.0 / n)
         self.w = np.zeros(n)
         self.counts = np.zeros(n, dtype=int)
         self.tau = float(tau0)
@@ -425,7 +439,7 @@ class PRQAgent:
         return ["new"] + list(self.library.names)
 
     def start(self, state: State) -> int:
-        self._probs = selection_probabilities(self.w, self.tau)
+        self._probs = selection_probabilities(self.w, self.tau, self.params.p_min)
         cdf = np.cumsum(self._probs)
         self._chosen = int(min(np.searchsorted(cdf, self.rng.random() * cdf[-1], side="right"), len(cdf) - 1))
         self.agent.strategy = self._greedy if self._chosen == 0 else self._reuse[self._chosen - 1]

@@ -257,12 +257,38 @@ def test_softmax_stable_at_large_tau_w():
         softmax(np.array([np.nan, 0.0]))
 
 
-def run_prq(seed, episodes=300, tau0=0.0, tau_step=0.05, library=None):
+def test_probability_floor():
+    """p_min (not in the paper): P = p_min + (1 - n p_min) softmax, so no choice falls below p_min."""
+    p = selection_probabilities(np.array([0.0, 10.0, 3.0]), 100.0, p_min=0.05)
+    assert p.sum() == pytest.approx(1.0) and p.min() == pytest.approx(0.05) and p[1] == pytest.approx(0.9)
+    assert np.array_equal(selection_probabilities(np.array([0.0, 1.0]), 2.0, 0.0),
+                          selection_probabilities(np.array([0.0, 1.0]), 2.0))
+    with pytest.raises(ValueError, match=r"p_min must be in \[0, 0.333"):
+        selection_probabilities(np.array([0.0, 1.0, 2.0]), 1.0, p_min=0.4)
+    with pytest.raises(ValueError, match=r"p_min must be in \[0, 0.333"):
+        PRQAgent(QLearner.for_task(RingTask(horizon=10)), [const_policy(0), const_policy(1)],
+                 np.random.default_rng(0), p_min=0.4)
+
+
+def test_floor_keeps_every_policy_in_play():
+    """Without a floor PRQ locks in on this ring; with p_min = 0.1 each of the 3 choices keeps being
+    picked: over the last 500 of 1500 episodes each takes at least 10% - 3 binomial sd (about 6%)."""
+    for p_min, locked in ((0.0, True), (0.1, False)):
+        agent, _ = run_prq(1, episodes=1500, p_min=p_min)
+        tail = agent.history_arrays()["chosen"][-500:]
+        shares = np.bincount(tail, minlength=3) / tail.size
+        if locked:
+            assert shares.max() > 0.99
+        else:
+            assert shares.min() >= 0.1 - 3 * np.sqrt(0.1 * 0.9 / tail.size)
+
+
+def run_prq(seed, episodes=300, tau0=0.0, tau_step=0.05, library=None, p_min=0.0):
     task = RingTask(horizon=10)
     learner = QLearner.for_task(task)
     rng = np.random.default_rng(seed)
     lib = library if library is not None else PolicyLibrary([const_policy(0), const_policy(1)], ["fwd", "back"])
-    agent = PRQAgent(learner, lib, rng, tau0=tau0, tau_step=tau_step)
+    agent = PRQAgent(learner, lib, rng, tau0=tau0, tau_step=tau_step, p_min=p_min)
     for _ in range(episodes):
         run_episode(task, agent, rng)
     return agent, learner
