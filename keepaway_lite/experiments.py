@@ -55,6 +55,9 @@ REUSE_SOURCES: dict[str, tuple[tuple[str, str], ...]] = {
 PSI_CLOCKS = ("decision", "cycle")
 """Choices of :attr:`LearnParams.psi_clock`."""
 
+P_MIN_MAX = 1.0 / (1 + max(len(v) for v in REUSE_SOURCES.values()))
+"""Largest :attr:`LearnParams.p_min`: 1 / (choices of Table 5's largest library, 5v4: two past + the new)."""
+
 
 @dataclass(frozen=True)
 class LearnParams:
@@ -79,7 +82,7 @@ class LearnParams:
     tau_step: float = field(default=PRQParams.tau_step, metadata={"help": "PRQ: softmax temperature added per episode"})
     p_min: float = field(
         default=PRQParams.p_min,
-        metadata={"help": "PRQ: floor on each choice's probability, in [0, 1/n] (not in the paper: 0)"},
+        metadata={"help": "PRQ: floor on each choice's probability, in [0, 1/3] (not in the paper: 0)"},
     )
     psi_clock: str = field(
         default="decision",
@@ -93,6 +96,7 @@ class LearnParams:
         PRQParams(psi=self.psi, v=self.v, tau_step=self.tau_step, p_min=self.p_min)
         check_choice("exploration", self.exploration, ("paper", "epsilon"))
         check_choice("psi_clock", self.psi_clock, PSI_CLOCKS)
+        check_range("p_min", self.p_min, 0.0, P_MIN_MAX)  # checked before any trial runs
         check_range("greedy_step", self.greedy_step, 0.0, 1.0)
         check_range("epsilon", self.epsilon, 0.0, 1.0)
         check_range("field_size", self.field_size, 5.0, None)

@@ -151,8 +151,8 @@ def test_bad_input_is_refused_and_nothing_is_overwritten(tmp_path):
         ex.LearnParams(alpha=0.0)
     with pytest.raises(ValueError, match=r"psi_clock must be one of 'decision', 'cycle', got 'hour'"):
         ex.LearnParams(psi_clock="hour")
-    with pytest.raises(ValueError, match=r"p_min must be in \[0, 0.5\], got 0.6"):
-        ex.LearnParams(p_min=0.6)
+    with pytest.raises(ValueError, match=r"p_min must be in \[0, 0.333"):
+        ex.LearnParams(p_min=0.4)  # 5v4's keepers choose among 3: a floor above 1/3 cannot hold
     out = ex.learn("3v2", 0.01, 0)
     ex.save_outcome(out, tmp_path, "3v2", 0)
     before = (tmp_path / "keeper1.npz").read_bytes()
