@@ -14,6 +14,11 @@ probability p_greedy = 1 - psi_h and uniformly random with probability psi_h.
 PRQ-Learning (Table 2) chooses at each episode, by a softmax over the gains W_j,
 either the new policy (index 0, a fully greedy episode of the learner) or pi-reuse
 with past policy j (index j = 1 .. n).
+
+Why one module: pi-reuse (Table 1), the agent that runs a strategy over a learner and
+PRQ-Learning over it (Table 2) are the paper's algorithm read side by side, each calling the
+one before; PLPR is a loop of PRQ; their readings (psi's clock, the gains, tau's clock) cut
+across all three.
 """
 from __future__ import annotations
 
@@ -255,6 +260,8 @@ class LearningAgent:
         if step_seconds is not None:
             check_range("step_seconds", step_seconds, 0.0, low_open=True)
         self.step_seconds = step_seconds
+        self.episode_h: int | None = None
+        """When set (PRQ's ``psi_episode``), the step index every decision of the episode shows the strategy."""
         self.strategy = strategy
         self.history: list[EpisodeRecord] = []
         self._reset_episode()
@@ -283,6 +290,8 @@ class LearningAgent:
     def _choose(self, state: State) -> int:
         self.h += 1
         h = self.h if self.step_seconds is None else 1 + int(round(self._undiscounted / self.step_seconds))
+        if self.episode_h is not None:
+            h = self.episode_h
         action, source = self.strategy.choose(state, self.learner.q_values(state), h, self.rng)
         self.sources.append(source)
         self._state, self._action = state, action
@@ -366,6 +375,12 @@ class PolicyLibrary:
         return self.policies[i]
 
 
+GAINS: tuple[str, ...] = ("mean", "last")
+"""Choices of :attr:`PRQParams.gain`."""
+TAU_CLOCKS: tuple[str, ...] = ("episode", "decision")
+"""Choices of :attr:`PRQParams.tau_clock`."""
+
+
 @dataclass(frozen=True)
 class PRQParams:
     """Parameters of PRQ-Learning (Table 2) and of its pi-reuse episodes."""
@@ -380,12 +395,32 @@ class PRQParams:
     """Increase of tau after each episode (>= 0); the paper: 0.05."""
     p_min: float = field(default=0.0, metadata={"help": "floor on every choice's probability (0: the paper)"})
     """Not in the paper: every choice keeps at least this probability, in [0, 1/n] for n choices."""
+    warmup: int = field(default=0, metadata={"help": "episodes each choice is played before the softmax decides (0: the paper)"})
+    """Not in the paper: while some choice has been played fewer than ``warmup`` times, the episode
+    plays the least played one (the first of them), whatever the softmax says."""
+    gain: str = field(default="mean", metadata={"help": "'mean': W_j is the mean of its returns; 'last': its last return"})
+    """How "recompute W_k using R" (Table 2) is read: ``"mean"``, the running mean over the episodes
+    that chose j (the kit's default); ``"last"``, W_j = the return R of its latest episode."""
+    tau_clock: str = field(default="episode", metadata={"help": "tau grows by tau_step per 'episode' or per 'decision'"})
+    """When tau grows by tau_step: after each ``"episode"`` (the paper) or after each of the agent's
+    decisions (``"decision"``)."""
+    psi_episode: bool = field(default=False, metadata={"help": "pi-reuse's h counts episodes, not decisions"})
+    """The paper's text ("v decays the value of psi in each episode"): psi_k = psi v^(k-1) over
+    the agent's episodes k, constant within an episode (default False: psi decays per decision,
+    Table 1)."""
 
     def __post_init__(self) -> None:
         PiReuseParams(self.psi, self.v)
         check_range("tau0", self.tau0, 0.0, None)
         check_range("tau_step", self.tau_step, 0.0, None)
         check_range("p_min", self.p_min, 0.0, 0.5)
+        check_int("warmup", self.warmup, 0)
+        if self.gain not in GAINS:
+            raise ValueError(f"gain must be one of {', '.join(map(repr, GAINS))}, got {self.gain!r}")
+        if self.tau_clock not in TAU_CLOCKS:
+            raise ValueError(f"tau_clock must be one of {', '.join(map(repr, TAU_CLOCKS))}, got {self.tau_clock!r}")
+        if not isinstance(self.psi_episode, bool):
+            raise ValueError(f"psi_episode must be True or False, got {self.psi_episode!r}")
 
 
 @dataclass(frozen=True)
@@ -415,12 +450,17 @@ class PRQAgent:
     W = 0 while tau grows, so early lock-in can happen (watch ``history``).
     ``step_seconds``: pi-reuse's clock (:class:`LearningAgent`); None counts decisions.
     ``p_min`` (not in the paper; 0 by default): a floor under every P(Pi_j), in [0, 1/(n+1)].
+    ``warmup``, ``gain``, ``tau_clock``, ``psi_episode``: other readings of Table 2 and of the
+    text (:class:`PRQParams`); their defaults are the paper's as the kit reads it.
     """
 
     def __init__(self, learner: Learner, library: PolicyLibrary | Sequence[Policy], rng: np.random.Generator,
                  psi: float = 1.0, v: float = 0.95, tau0: float = 0.0, tau_step: float = 0.05,
-                 gamma: float | None = None, step_seconds: float | None = None, p_min: float = 0.0) -> None:
-        self.params = PRQParams(psi, v, tau0, tau_step, p_min)
+                 gamma: float | None = None, step_seconds: float | None = None, p_min: float = 0.0,
+                 warmup: int = 0, gain: str = "mean", tau_clock: str = "episode", psi_episode: bool = False) -> None:
+        self.params = PRQParams(psi, v, tau0, tau_step, p_min, warmup, gain, tau_clock, psi_episode)
+        if psi_episode and step_seconds is not None:
+            raise ValueError("psi_episode and step_seconds are two clocks for pi-reuse's h: give one")
         self.library = library if isinstance(library, PolicyLibrary) else PolicyLibrary(library)
         for i, p in enumerate(self.library):
             check_policy_domain(p, learner.domain, f"library policy {i + 1}")
@@ -437,6 +477,7 @@ class PRQAgent:
         self.history: list[PRQEpisode] = []
         self._chosen = 0
         self._probs = np.full(n, 1.0 / n)
+        self._tau_choice = self.tau
 
     @property
     def names(self) -> list[str]:
@@ -444,23 +485,40 @@ class PRQAgent:
         return ["new"] + list(self.library.names)
 
     def start(self, state: State) -> int:
-        self._probs = selection_probabilities(self.w, self.tau, self.params.p_min)
+        p = self.params
+        self._probs = selection_probabilities(self.w, self.tau, p.p_min)
+        self._tau_choice = self.tau
         cdf = np.cumsum(self._probs)
         self._chosen = int(min(np.searchsorted(cdf, self.rng.random() * cdf[-1], side="right"), len(cdf) - 1))
+        least = int(np.argmin(self.counts))
+        if self.counts[least] < p.warmup:  # warm-up: the least played choice, for certain
+            self._chosen = least
+            self._probs = np.zeros(len(self.w))
+            self._probs[least] = 1.0
         self.agent.strategy = self._greedy if self._chosen == 0 else self._reuse[self._chosen - 1]
-        return self.agent.start(state)
+        self.agent.episode_h = len(self.history) + 1 if p.psi_episode else None
+        action = self.agent.start(state)
+        self._tick("decision")
+        return action
 
     def step(self, reward: float, state: State) -> int:
-        return self.agent.step(reward, state)
+        action = self.agent.step(reward, state)
+        self._tick("decision")
+        return action
+
+    def _tick(self, clock: str) -> None:
+        """tau += tau_step when tau's clock is ``clock``."""
+        if self.params.tau_clock == clock:
+            self.tau += self.params.tau_step
 
     def end(self, reward: float, state: State | None = None) -> None:
         self.agent.end(reward, state)
         j = self._chosen
         ret = self.agent.last_return
-        self.w[j] = running_mean(self.w[j], int(self.counts[j]), ret)
+        self.w[j] = ret if self.params.gain == "last" else running_mean(self.w[j], int(self.counts[j]), ret)
         self.counts[j] += 1
-        self.history.append(PRQEpisode(j, self._probs.copy(), self.tau, ret, self.w.copy()))
-        self.tau += self.params.tau_step
+        self.history.append(PRQEpisode(j, self._probs.copy(), self._tau_choice, ret, self.w.copy()))
+        self._tick("episode")
 
     # -- history as arrays, for plots ------------------------------------------
     def history_arrays(self) -> dict[str, np.ndarray]:

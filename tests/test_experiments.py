@@ -146,7 +146,7 @@ def test_bad_input_is_refused_and_nothing_is_overwritten(tmp_path):
         ex.LearnParams(lam=1.5)
     with pytest.raises(ValueError, match=r"alpha must be in \(0, inf\)"):
         ex.LearnParams(alpha=0.0)
-    with pytest.raises(ValueError, match=r"psi_clock must be one of 'decision', 'cycle', got 'hour'"):
+    with pytest.raises(ValueError, match=r"psi_clock must be one of 'decision', 'cycle', 'episode', got 'hour'"):
         ex.LearnParams(psi_clock="hour")
     with pytest.raises(ValueError, match=r"p_min must be in \[0, 0.333"):
         ex.LearnParams(p_min=0.4)  # 5v4's keepers choose among 3: a floor above 1/3 cannot hold

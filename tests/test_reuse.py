@@ -296,12 +296,12 @@ def test_floor_keeps_every_policy_in_play():
             assert shares.min() >= 0.1 - 3 * np.sqrt(0.1 * 0.9 / tail.size)
 
 
-def run_prq(seed, episodes=300, tau0=0.0, tau_step=0.05, library=None, p_min=0.0):
+def run_prq(seed, episodes=300, tau0=0.0, tau_step=0.05, library=None, p_min=0.0, **readings):
     task = RingTask(horizon=10)
     learner = QLearner.for_task(task)
     rng = np.random.default_rng(seed)
     lib = library if library is not None else PolicyLibrary([const_policy(0), const_policy(1)], ["fwd", "back"])
-    agent = PRQAgent(learner, lib, rng, tau0=tau0, tau_step=tau_step, p_min=p_min)
+    agent = PRQAgent(learner, lib, rng, tau0=tau0, tau_step=tau_step, p_min=p_min, **readings)
     for _ in range(episodes):
         run_episode(task, agent, rng)
     return agent, learner
@@ -329,6 +329,39 @@ def test_prq_tau_grows_as_configured_and_first_choice_uniform():
     assert h["tau"] == pytest.approx(0.5 + 0.2 * np.arange(50))
     assert agent.tau == pytest.approx(0.5 + 0.2 * 50)
     assert h["probabilities"][0] == pytest.approx([1 / 3] * 3)  # all W = 0
+
+
+def test_prq_readings_of_table_2():
+    """The study's readings: a warm-up plays the least played choice first (0, 1, 2, 0, 1, 2 ...);
+    gain 'last' keeps W_j = the latest return of j; tau per decision grows with every decision."""
+    agent, _ = run_prq(4, episodes=60, warmup=2, tau_step=0.5)
+    h = agent.history_arrays()
+    assert list(h["chosen"][:6]) == [0, 1, 2, 0, 1, 2]
+    assert np.all(h["probabilities"][:6].max(axis=1) == 1.0)
+    assert h["probabilities"][6].max() < 1.0  # then the softmax decides
+    agent, _ = run_prq(5, episodes=80, gain="last")
+    for e in agent.history:
+        assert e.w[e.chosen] == e.ret
+    agent, _ = run_prq(6, episodes=20, tau_step=0.01, tau_clock="decision")
+    decisions = np.array([r.decisions for r in agent.agent.history])
+    assert agent.tau == pytest.approx(0.01 * decisions.sum())
+    assert agent.history_arrays()["tau"] == pytest.approx(0.01 * np.concatenate([[0], np.cumsum(decisions)[:-1]]))
+
+
+@pytest.mark.parametrize("kwargs, msg", [
+    ({"warmup": -1}, r"warmup must be in \[0, inf\), got -1"),
+    ({"gain": "median"}, r"gain must be one of 'mean', 'last', got 'median'"),
+    ({"tau_clock": "cycle"}, r"tau_clock must be one of 'episode', 'decision', got 'cycle'"),
+])
+def test_bad_prq_readings_are_refused(kwargs, msg):
+    with pytest.raises(ValueError, match=msg):
+        PRQParams(**kwargs)
+
+
+def test_psi_per_episode_and_a_cycle_clock_are_refused_together():
+    with pytest.raises(ValueError, match="two clocks"):
+        PRQAgent(QLearner(DOMAIN, 0.9), [const_policy(0)], np.random.default_rng(0), psi_episode=True,
+                 step_seconds=0.1)
 
 
 def test_prq_no_overflow_with_huge_tau():

@@ -141,13 +141,22 @@ def test_the_plan_names_every_reading_and_was_committed_before_any_result():
     if not (ROOT / ".git").exists():
         pytest.skip("not a git checkout")
 
-    def first_commit(path: str) -> int | None:
-        out = subprocess.run(["git", "log", "--format=%ct", "--reverse", "--", path], cwd=ROOT,
+    def first_commit(path: str, adding: str | None = None) -> str | None:
+        """The first commit that touched ``path`` (or whose change of it added the string ``adding``)."""
+        pick = ["-S", adding] if adding else []
+        out = subprocess.run(["git", "log", "--format=%H", "--reverse", *pick, "--", path], cwd=ROOT,
                              capture_output=True, text=True).stdout.split()
-        return int(out[0]) if out else None
+        return out[0] if out else None
 
-    planned = first_commit(f"data/study/{S.PLAN_FILE}")
-    assert planned is not None, "the plan is not committed"
+    def before(a: str, b: str) -> bool:
+        return subprocess.run(["git", "merge-base", "--is-ancestor", a, b], cwd=ROOT).returncode == 0
+
+    plan_path = f"data/study/{S.PLAN_FILE}"
+    assert first_commit(plan_path) is not None, "the plan is not committed"
     for name in S.READINGS:
         made = first_commit(f"data/study/{name}/metrics.json")
-        assert made is None or made >= planned, f"{name}'s results were committed before the plan"
+        if made is None:
+            continue
+        planned = first_commit(plan_path, f"`{name}`")
+        assert planned is not None, f"{name} has results but the plan never named it"
+        assert before(planned, made), f"{name}'s results were committed before the plan named it"

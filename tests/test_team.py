@@ -275,6 +275,51 @@ def test_psi_clock_in_cycles_and_a_floor_under_the_choices():
     assert p.min() >= 0.2 - 1e-12
 
 
+@pytest.mark.parametrize("params", [
+    LearnParams(psi_clock="episode", v=0.9, tau_step=0.2),
+    LearnParams(warmup=3, tau_step=0.5),
+    LearnParams(gain="last", tau_step=0.3),
+    LearnParams(tau_clock="decision", tau_step=0.02),
+    LearnParams(tau0=0.5, tau_step=0.1, warmup=1, gain="last", tau_clock="decision"),
+], ids=["psi-per-episode", "warmup", "gain-last", "tau-per-decision", "all-together"])
+def test_prq_readings_play_like_the_agents(params):
+    """The study's readings of Table 2 (psi per episode, a warm-up, W as the last return, tau per
+    decision, tau's start): the compiled team makes the Python agents' choices, gains and tau."""
+    python_agents, team = twin_teams(lambda: keepers(5, 4, params, [(3, 2), (4, 3)]))
+    play(python_agents, team, 40)
+    a = python_agents[0]
+    chosen = [e.chosen for e in a.history]
+    if params.warmup:
+        first = chosen[:3 * params.warmup]  # three choices, least played first: 0, 1, 2, 0, 1, 2, ...
+        assert first == [k % 3 for k in range(3 * params.warmup)]
+        assert all(e.probabilities.max() == 1.0 for e in a.history[:3 * params.warmup])
+    if params.gain == "last":
+        assert all(e.w[e.chosen] == e.ret for e in a.history)
+    decisions = [r.decisions for r in a.agent.history]
+    if params.tau_clock == "decision":
+        assert a.tau == pytest.approx(params.tau0 + params.tau_step * sum(decisions))
+        assert [e.tau for e in a.history][1] == pytest.approx(params.tau0 + params.tau_step * decisions[0])
+    else:
+        assert a.tau == pytest.approx(params.tau0 + params.tau_step * len(a.history))
+
+
+def test_psi_per_episode_is_constant_within_an_episode_and_decays_across():
+    """psi_k = psi v^(k-1) over a keeper's episodes: with psi 1, every decision of the first
+    episode follows the past policy; by episode k, P(past) is v^(k-1) at every decision."""
+    params = LearnParams(psi_clock="episode", v=0.5, tau_step=0.0, warmup=0)
+    python_agents, team = twin_teams(lambda: keepers(4, 3, params, [(3, 2)]))
+    play(python_agents, team, 30)
+    late = []
+    for a in python_agents[:3]:
+        for k, (e, r) in enumerate(zip(a.history, a.agent.history)):
+            if e.chosen == 1 and k == 0:
+                assert set(r.sources) == {"past"}  # psi_1 = 1 at every decision of the first episode
+            if e.chosen == 1 and k >= 8:
+                late.extend(r.sources)  # psi_k <= 0.5^8: the past policy almost never
+    assert len(late) >= 20
+    assert late.count("past") <= len(late) // 20
+
+
 def test_both_engines_make_the_same_choices():
     build = lambda: keepers(4, 3, LearnParams(greedy_step=0.1, tau_step=0.3), [(3, 2)], seed=3)  # noqa: E731
     runs = []

@@ -239,8 +239,10 @@ def _check_kernel_run(task: Task, learner: Any, agent: Any, rng: np.random.Gener
     if not isinstance(inner, LearningAgent) or inner.learner is not learner:
         raise ValueError(f"the kernels run a LearningAgent or PRQAgent over the learner, got "
                          f"{type(agent).__name__}; use engine='reference'")
-    if inner.step_seconds is not None or (isinstance(agent, PRQAgent) and agent.params.p_min):
-        raise ValueError("the kernels run agents without step_seconds and PRQ without p_min; use engine='reference'")
+    if inner.step_seconds is not None or (isinstance(agent, PRQAgent) and agent.params != PRQParams(
+            agent.params.psi, agent.params.v, agent.params.tau0, agent.params.tau_step)):
+        raise ValueError("the kernels run agents without step_seconds and PRQ with the paper's choices (no p_min, "
+                         "warm-up, gain 'last', tau per decision or psi per episode); use engine='reference'")
     if inner.rng is not rng or getattr(agent, "rng", rng) is not rng:
         raise ValueError("the kernels run agents that draw from the run's generator (one stream for the task "
                          "and the agent), got an agent with a generator of its own; use engine='reference'")

@@ -67,6 +67,8 @@ class Reading:
     """Tasks whose training hours differ from the paper profile's."""
     arms: tuple[str, ...] = ("scratch", "reuse")
     predictions: tuple[Prediction, ...] = ()
+    round: int = 1
+    """The plan's round that added the reading (each round has its dated section of the plan and its figure)."""
 
 
 READINGS: dict[str, Reading] = {r.name: r for r in (
@@ -130,6 +132,72 @@ READINGS: dict[str, Reading] = {r.name: r for r in (
             Prediction("4v3", "jump_start_s", None, 0.81, "4v3 reuse's lead over scratch at the start no "
                        "larger than under the paper's schedule (+0.81 s): greedy scratch keepers learn fast"),
         ),
+    ),
+    # -- the second round (data/study/PLAN.md, "Second round", 2026-12-22), planned before its runs --
+    Reading(
+        "psi-episode",
+        "Does psi decaying per episode (the paper's text: v 'decays the value of psi in each episode'; "
+        "psi constant within an episode) instead of per decision (Table 1) change the jump-start and "
+        "the late gap?",
+        params={"psi_clock": "episode"},
+        predictions=(
+            Prediction("4v3", "jump_start_s", None, 0.81, "4v3 jump-start no larger than the decision "
+                       "clock's +0.81 s: psi is below 0.1 after 45 episodes, a few minutes of the first hour"),
+            Prediction("4v3", "asymptote_s", -2.59, None, "4v3 late gap smaller than -2.59 s: once psi is "
+                       "near 0 a pi-reuse episode plays the new policy greedily, so no keeper is locked on "
+                       "the past policy's actions"),
+            Prediction("5v4", "asymptote_s", -2.07, None, "5v4 late gap smaller than -2.07 s"),
+        ),
+        round=2,
+    ),
+    Reading(
+        "warmup",
+        "Does trying every choice 5 times (least played first) before PRQ's softmax decides change the "
+        "lock-in? (Table 2 starts every W at 0, so an untried policy competes with W = 0.)",
+        params={"warmup": 5},
+        predictions=(
+            Prediction("4v3", "jump_start_s", 0.5, 1.2, "4v3 jump-start about the paper reading's (+0.81 s)"),
+            Prediction("4v3", "asymptote_s", None, -1.0, "4v3 late gap still below -1 s: after a fair start "
+                       "the past policy wins the early comparison and PRQ locks in on it"),
+            Prediction("5v4", "asymptote_s", None, -1.0, "5v4 late gap still below -1 s"),
+        ),
+        round=2,
+    ),
+    Reading(
+        "gain-last",
+        "Does reading 'recompute W_k using R' as W_k = R (the last return) instead of the running mean "
+        "end the lock-in? A bad episode of the chosen policy then hands the choice to the other.",
+        params={"gain": "last"},
+        predictions=(
+            Prediction("4v3", "jump_start_s", 0.3, 1.2, "4v3 jump-start about the paper reading's"),
+            Prediction("4v3", "asymptote_s", -2.59, 0.0, "4v3 late gap smaller than -2.59 s, still below 0"),
+            Prediction("5v4", "asymptote_s", -2.07, 0.0, "5v4 late gap smaller than -2.07 s, still below 0"),
+        ),
+        round=2,
+    ),
+    Reading(
+        "tau-decision",
+        "Does tau counted per keeper decision (+0.05 after each of 4-9 decisions an episode) instead of "
+        "per episode make the lock-in sooner and the late gap wider?",
+        params={"tau_clock": "decision"},
+        predictions=(
+            Prediction("4v3", "jump_start_s", 0.3, 1.2, "4v3 jump-start about the paper reading's"),
+            Prediction("4v3", "asymptote_s", None, -2.0, "4v3 late gap at or below -2 s: as locked in as "
+                       "the paper reading (-2.59 s), or more"),
+        ),
+        round=2,
+    ),
+    Reading(
+        "tau-start",
+        "Does a softmax that starts at tau = 1 instead of 0 (then + 0.05 per episode) lock each keeper in "
+        "on its first choice, and what does that do to both ends of the curve?",
+        params={"tau0": 1.0},
+        predictions=(
+            Prediction("4v3", "jump_start_s", None, 0.81, "4v3 jump-start below the paper reading's +0.81 s: "
+                       "about half the keepers lock in on the untrained new policy within a few episodes"),
+            Prediction("4v3", "asymptote_s", None, 0.0, "4v3 late gap below 0"),
+        ),
+        round=2,
     ),
 )}
 
@@ -408,7 +476,9 @@ def write_summary(study: str | Path, baseline: str | Path | None = "data/paper",
     atomic_write(path, "\n".join(lines))
     from keepaway_lite.viz.study_figures import write_reading_figures
 
-    write_reading_figures(folder, judged, baseline)
+    for r in sorted({reading.round for reading in READINGS.values()}):
+        runs_r = {k: v for k, v in judged.items() if k not in READINGS or READINGS[k].round == r}
+        write_reading_figures(folder, runs_r, baseline, "" if r == 1 else f"_round{r}")
     return path
 
 

@@ -9,6 +9,10 @@ decisions and :meth:`~CompiledTeam.end` the end of an episode, each in one call 
 same choices from the same random streams (numpy's Generators, read through buffers of
 uniforms) and the same weights to the last bit (Q is summed in numpy's order), and at each
 episode's end everything an agent would hold after the same episode is written back into it.
+
+Why one module: lowering (agents to arrays) and writing back (arrays to agents) are the two
+directions of one mapping between the Python agents and the kernels' layout; apart, each half
+would have to restate every column the other reads.
 """
 from __future__ import annotations
 
@@ -230,6 +234,7 @@ class CompiledTeam:
             a.tau = kf[L.KF_TAU]
             a._chosen = j
             a._probs = prq[L.P_PROBS, :m].copy()
+            a._tau_choice = kf[L.KF_TAU_CHOICE]
             la._strategy = a._greedy if j == 0 else a._reuse[j - 1]
             a.history.append(PRQEpisode(j, a._probs.copy(), kf[L.KF_TAU_CHOICE], la._ret, a.w.copy()))
 
@@ -291,7 +296,10 @@ class _Plan:
                     raise CannotLower(f"{who}: its pi-reuse strategies are not its library's")
                 row.update(strategy=L.PRQ, psi=p.psi, v=p.v, tau=agent.tau, tau_step=p.tau_step, p_min=p.p_min,
                            lib_start=len(self.entries), lib_count=len(agent.library), chosen=agent._chosen,
-                           w=agent.w, counts=agent.counts, probs=agent._probs)
+                           w=agent.w, counts=agent.counts, probs=agent._probs, tau_choice=agent._tau_choice,
+                           warmup=p.warmup, gain=L.GAIN_LAST if p.gain == "last" else L.GAIN_MEAN,
+                           tau_clock=L.TAU_DECISION if p.tau_clock == "decision" else L.TAU_EPISODE,
+                           episode=len(agent.history) + (1 if inner.active else 0), psi_episode=p.psi_episode)
                 for pol in agent.library:
                     self.entries.append(self._entry(pol, f"{who}'s library entry"))
                 if inner.strategy is agent._greedy:
@@ -339,9 +347,12 @@ class _Plan:
             if learner.domain.n_state_variables != agents[0].learner.domain.n_state_variables:
                 raise CannotLower(f"{who} has {learner.domain.n_state_variables} state variables, keeper 1 "
                                   f"{agents[0].learner.domain.n_state_variables}")
+            if inner.episode_h is not None and not row.get("psi_episode"):
+                raise CannotLower(f"{who}: its step index is fixed by episode_h outside PRQ's psi_episode")
+            clock = (L.CLOCK_EPISODE if row.get("psi_episode") else
+                     L.CLOCK_CYCLE if inner.step_seconds is not None else L.CLOCK_DECISION)
             row.update(stream=self._stream(agent.rng, f"{who}'s Generator"), coder=self._coder(learner.features),
-                       clock=inner.step_seconds is not None, step_seconds=inner.step_seconds or 1.0,
-                       agent_gamma=inner.gamma)
+                       clock=clock, step_seconds=inner.step_seconds or 1.0, agent_gamma=inner.gamma)
             self.keepers.append(_Keeper(agent, inner, learner, prq, row["stream"]))
             self.rows.append(row)
 
@@ -499,8 +510,11 @@ def _build(agents: list[Any], engine: str) -> CompiledTeam:
             kf[i, [L.KF_PSI, L.KF_V]] = r["psi"], r["v"]
         if r["strategy"] == L.PRQ:
             m = r["lib_count"] + 1
-            ki[i, [L.KI_LIB_START, L.KI_LIB_COUNT, L.KI_CHOSEN]] = r["lib_start"], r["lib_count"], r["chosen"]
-            kf[i, [L.KF_TAU, L.KF_TAU_STEP, L.KF_P_MIN, L.KF_TAU_CHOICE]] = r["tau"], r["tau_step"], r["p_min"], r["tau"]
+            ki[i, [L.KI_LIB_START, L.KI_LIB_COUNT, L.KI_CHOSEN, L.KI_WARMUP, L.KI_GAIN, L.KI_TAU_CLOCK,
+                   L.KI_EPISODE]] = (r["lib_start"], r["lib_count"], r["chosen"], r["warmup"], r["gain"],
+                                     r["tau_clock"], r["episode"])
+            kf[i, [L.KF_TAU, L.KF_TAU_STEP, L.KF_P_MIN, L.KF_TAU_CHOICE]] = (r["tau"], r["tau_step"], r["p_min"],
+                                                                             r["tau_choice"])
             prq[i, L.P_W, :m] = r["w"]
             prq[i, L.P_COUNTS, :m] = r["counts"]
             prq[i, L.P_PROBS, :m] = r["probs"]

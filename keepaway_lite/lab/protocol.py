@@ -76,7 +76,7 @@ TRANSFERRED_EXPLORATION: tuple[str, ...] = ("schedule", "epsilon")
 # --------------------------------------------------------------------------- parameters
 
 
-PSI_CLOCKS = ("decision", "cycle")
+PSI_CLOCKS = ("decision", "cycle", "episode")
 """Choices of :attr:`LearnParams.psi_clock`."""
 
 P_MIN_MAX = 1.0 / (1 + max(len(v) for v in REUSE_SOURCES.values()))
@@ -104,20 +104,35 @@ class LearnParams:
     psi: float = field(default=PRQParams.psi, metadata={"help": "pi-reuse: P(past policy) at an episode's first decision"})
     v: float = field(default=PRQParams.v, metadata={"help": "pi-reuse: psi decays by this factor per step h (see psi_clock)"})
     tau_step: float = field(default=PRQParams.tau_step, metadata={"help": "PRQ: softmax temperature added per episode"})
+    tau0: float = field(default=PRQParams.tau0, metadata={"help": "PRQ: tau at the first episode (the paper: 0)"})
+    tau_clock: str = field(
+        default=PRQParams.tau_clock,
+        metadata={"help": "PRQ: tau grows by tau_step per 'episode' (the paper) or per keeper 'decision'"},
+    )
+    warmup: int = field(
+        default=PRQParams.warmup,
+        metadata={"help": "PRQ: episodes each choice is played (least played first) before the softmax (the paper: 0)"},
+    )
+    gain: str = field(
+        default=PRQParams.gain,
+        metadata={"help": "PRQ: W_j as the 'mean' of its returns (the kit's reading) or its 'last' return"},
+    )
     p_min: float = field(
         default=PRQParams.p_min,
         metadata={"help": "PRQ: floor on each choice's probability, in [0, 1/3] (not in the paper: 0)"},
     )
     psi_clock: str = field(
         default="decision",
-        metadata={"help": "pi-reuse's step h: 'decision' (the keeper's decisions, Table 1 as written) or "
-                          "'cycle' (simulator cycles since the keeper's first decision)"},
+        metadata={"help": "pi-reuse's step h: 'decision' (the keeper's decisions, Table 1 as written), "
+                          "'cycle' (simulator cycles since the keeper's first decision) or 'episode' (the "
+                          "keeper's episodes, psi constant within one: the paper's text)"},
     )
     field_size: float = field(default=25.0, metadata={"help": "side of the square play region, metres"})
 
     def __post_init__(self) -> None:
         self.sarsa()
-        PRQParams(psi=self.psi, v=self.v, tau_step=self.tau_step, p_min=self.p_min)
+        PRQParams(psi=self.psi, v=self.v, tau0=self.tau0, tau_step=self.tau_step, p_min=self.p_min,
+                  warmup=self.warmup, gain=self.gain, tau_clock=self.tau_clock)
         check_choice("exploration", self.exploration, ("paper", "epsilon"))
         check_choice("psi_clock", self.psi_clock, PSI_CLOCKS)
         check_range("p_min", self.p_min, 0.0, P_MIN_MAX)  # checked before any trial runs

@@ -145,8 +145,10 @@ def make_keepers(
         learner = learners[i] if learners is not None else SarsaLambda.for_env(env, sarsa)
         lib = list(libraries[i]) if i < len(libraries) else []
         if lib:
-            agents.append(PRQAgent(learner, lib, rng, psi=params.psi, v=params.v, tau0=0.0,
-                                   tau_step=params.tau_step, step_seconds=step_seconds, p_min=params.p_min))
+            agents.append(PRQAgent(learner, lib, rng, psi=params.psi, v=params.v, tau0=params.tau0,
+                                   tau_step=params.tau_step, step_seconds=step_seconds, p_min=params.p_min,
+                                   warmup=params.warmup, gain=params.gain, tau_clock=params.tau_clock,
+                                   psi_episode=params.psi_clock == "episode"))
         else:
             own = strategies[i] if strategies is not None and i < len(strategies) else None
             agents.append(LearningAgent(learner, own if own is not None else scratch_strategy(params), rng))

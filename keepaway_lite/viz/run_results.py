@@ -282,6 +282,9 @@ VARIANT_LABELS: dict[str, str] = {
     "p-min": "variant: p_min = 0.05 (not in the paper)",
     "tau-slow": "variant: tau step 0.005 per episode", "source-60h": "variant: 3v2 source 60 h",
     "epsilon": "protocol: epsilon 0.01 for every keeper",
+    "psi-episode": "variant: psi decays per episode", "warmup": "variant: each choice played 5 times first",
+    "gain-last": "variant: W = the last return", "tau-decision": "variant: tau + 0.05 per decision",
+    "tau-start": "variant: tau starts at 1",
 }
 
 

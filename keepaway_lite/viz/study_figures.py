@@ -72,9 +72,9 @@ def reading_figure(task: str, runs: Mapping[str, tuple[Path, Mapping[str, Any]]]
 
 
 def write_reading_figures(study: str | Path, metrics_by_run: Mapping[str, Mapping[str, Any]],
-                          baseline_dir: str | Path | None) -> list[Path]:
-    """Write ``figure_readings_<task>.png`` into ``study`` for the runs given (the baseline's folder is
-    ``baseline_dir``, every other run's is ``study/<name>``); returns the paths written."""
+                          baseline_dir: str | Path | None, suffix: str = "") -> list[Path]:
+    """Write ``figure_readings<suffix>_<task>.png`` into ``study`` for the runs given (the baseline's folder
+    is ``baseline_dir``, every other run's is ``study/<name>``); returns the paths written."""
     import matplotlib.pyplot as plt
 
     from keepaway_lite.lab.safe_io import save_figure
@@ -93,7 +93,7 @@ def write_reading_figures(study: str | Path, metrics_by_run: Mapping[str, Mappin
     paths = []
     for task in TASKS:
         fig = reading_figure(task, runs, baseline)
-        path = folder / f"figure_readings_{task}.png"
+        path = folder / f"figure_readings{suffix}_{task}.png"
         save_figure(fig, path, dpi=90, bbox_inches="tight")
         plt.close(fig)
         paths.append(path)

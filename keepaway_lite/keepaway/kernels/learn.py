@@ -75,6 +75,12 @@ GREEDY, EPSILON_GREEDY, PI_REUSE, PRQ = 0, 1, 2, 3
 """A keeper's strategy (``KI_STRATEGY``); the first three are also an episode's mode (``KI_MODE``)."""
 CONSTANT, LINEAR = 0, 1
 """An epsilon-greedy keeper's schedule (``KI_SCHEDULE``): p = start, or start + slope k clipped to [0, 1]."""
+CLOCK_DECISION, CLOCK_CYCLE, CLOCK_EPISODE = 0, 1, 2
+"""pi-reuse's step h (``KI_CLOCK``): the keeper's decisions, its time in step_seconds, its episodes."""
+GAIN_MEAN, GAIN_LAST = 0, 1
+"""PRQ's W_j (``KI_GAIN``): the running mean of its returns, or the last one (``reuse.GAINS``)."""
+TAU_EPISODE, TAU_DECISION = 0, 1
+"""When PRQ's tau grows (``KI_TAU_CLOCK``): after each episode, or after each decision (``reuse.TAU_CLOCKS``)."""
 
 OK = 0
 NEED_UNIFORMS = 1
@@ -91,7 +97,8 @@ KI_STRATEGY, KI_MODE, KI_ENTRY, KI_LIB_START, KI_LIB_COUNT, KI_CHOSEN, KI_STREAM
 KI_CODER, KI_WEIGHTS, KI_N_TILES, KI_N_ACTIVE, KI_N_ACTIONS = 7, 8, 9, 10, 11
 KI_H, KI_ACTION, KI_N_TRACES, KI_TRACE_CAP, KI_EPISODE, KI_ACTIVE, KI_CLOCK, KI_SCHEDULE = (
     12, 13, 14, 15, 16, 17, 18, 19)
-KI_COUNT = 20
+KI_WARMUP, KI_GAIN, KI_TAU_CLOCK = 20, 21, 22
+KI_COUNT = 23
 # keepers_f columns
 KF_STEP, KF_GAMMA, KF_DECAY, KF_TRACE_MIN, KF_AGENT_GAMMA = 0, 1, 2, 3, 4
 KF_RETURN, KF_UNDISCOUNTED, KF_DISCOUNT, KF_P_GREEDY, KF_START, KF_SLOPE = 5, 6, 7, 8, 9, 10
@@ -536,7 +543,16 @@ def begin_episode(i: int, keepers_i: np.ndarray, keepers_f: np.ndarray, prq: np.
                                        prq[i, P_PROBS]):
             return error(ERR_GAINS, i)
         keepers_f[i, KF_TAU_CHOICE] = keepers_f[i, KF_TAU]
+        keepers_i[i, KI_EPISODE] += 1
         j = prq_choice(prq[i, P_PROBS], n, draw(uniforms, cursor, keepers_i[i, KI_STREAM]))
+        least = 0
+        for c in range(1, n):
+            if prq[i, P_COUNTS, c] < prq[i, P_COUNTS, least]:
+                least = c
+        if prq[i, P_COUNTS, least] < keepers_i[i, KI_WARMUP]:  # warm-up: the least played choice, for certain
+            j = least
+            for c in range(n):
+                prq[i, P_PROBS, c] = 1.0 if c == least else 0.0
         keepers_i[i, KI_CHOSEN] = j
         if j == 0:
             keepers_i[i, KI_MODE] = GREEDY
@@ -554,8 +570,8 @@ def keeper_decision(i: int, first: bool, reward: float, x: np.ndarray, keepers_i
                     sources: np.ndarray, mark: np.ndarray, last_state: np.ndarray, tiles: np.ndarray,
                     q: np.ndarray, past_x: np.ndarray, past_tiles: np.ndarray, past_q: np.ndarray) -> int:
     """Keeper i's decision in state ``x``: ``start(x)`` when ``first``, else ``step(reward, x)``
-    (accrue, choose on Q(x, .), then the backup of the previous decision with the action chosen).
-    Returns the action, or an error status (< 0)."""
+    (accrue, choose on Q(x, .), then the backup of the previous decision with the action chosen); a PRQ keeper whose tau counts decisions then adds
+    tau_step. Returns the action, or an error status (< 0)."""
     c = keepers_i[i, KI_CODER]
     nv = coders_n[c, 0]
     nt = coders_n[c, 1]
@@ -578,8 +594,11 @@ def keeper_decision(i: int, first: bool, reward: float, x: np.ndarray, keepers_i
     # LearningAgent._choose: h counts decisions, or time in step_seconds (the psi clock)
     h = keepers_i[i, KI_H] + 1
     keepers_i[i, KI_H] = h
-    if keepers_i[i, KI_CLOCK]:
+    clock = keepers_i[i, KI_CLOCK]
+    if clock == CLOCK_CYCLE:
         h = 1 + int(np.rint(keepers_f[i, KF_UNDISCOUNTED] / keepers_f[i, KF_STEP_SECONDS]))
+    elif clock == CLOCK_EPISODE:
+        h = keepers_i[i, KI_EPISODE]
     s = keepers_i[i, KI_STREAM]
     mode = keepers_i[i, KI_MODE]
     if mode == GREEDY:
@@ -603,6 +622,8 @@ def keeper_decision(i: int, first: bool, reward: float, x: np.ndarray, keepers_i
         last_state[i, k] = x[k]
     keepers_i[i, KI_ACTION] = action
     sources[i, keepers_i[i, KI_H] - 1] = source
+    if keepers_i[i, KI_STRATEGY] == PRQ and keepers_i[i, KI_TAU_CLOCK] == TAU_DECISION:
+        keepers_f[i, KF_TAU] += keepers_f[i, KF_TAU_STEP]
     return action
 
 
@@ -679,8 +700,8 @@ def end(started: np.ndarray, reward: np.ndarray, keepers_i: np.ndarray, keepers_
         weights: np.ndarray, traces: np.ndarray, trace_values: np.ndarray, last_tiles: np.ndarray,
         prq: np.ndarray, mark: np.ndarray) -> int:
     """The episode is over: each keeper i with ``started[i]`` gets ``end(reward[i])`` (the terminal
-    backup, delta = r - Q(s, a)); a PRQ keeper then W_j <- (W_j U_j + R) / (U_j + 1), U_j += 1,
-    tau += tau_step. Returns OK or an error."""
+    backup, delta = r - Q(s, a)); a PRQ keeper then W_j <- (W_j U_j + R) / (U_j + 1) (or R, for
+    ``GAIN_LAST``), U_j += 1, and tau += tau_step when tau counts episodes. Returns OK or an error."""
     n_keepers = keepers_i.shape[0]
     if started.shape[0] < n_keepers or reward.shape[0] < n_keepers:
         return error(ERR_SHAPE, 0)
@@ -700,9 +721,13 @@ def end(started: np.ndarray, reward: np.ndarray, keepers_i: np.ndarray, keepers_
         if keepers_i[i, KI_STRATEGY] == PRQ:
             j = keepers_i[i, KI_CHOSEN]
             count = prq[i, P_COUNTS, j]
-            prq[i, P_W, j] = (prq[i, P_W, j] * count + keepers_f[i, KF_RETURN]) / (count + 1.0)
+            if keepers_i[i, KI_GAIN] == GAIN_LAST:
+                prq[i, P_W, j] = keepers_f[i, KF_RETURN]
+            else:
+                prq[i, P_W, j] = (prq[i, P_W, j] * count + keepers_f[i, KF_RETURN]) / (count + 1.0)
             prq[i, P_COUNTS, j] = count + 1.0
-            keepers_f[i, KF_TAU] += keepers_f[i, KF_TAU_STEP]
+            if keepers_i[i, KI_TAU_CLOCK] == TAU_EPISODE:
+                keepers_f[i, KF_TAU] += keepers_f[i, KF_TAU_STEP]
     return OK
 
 
