@@ -48,6 +48,24 @@ def test_identity_holds_every_field_and_the_reused_trials_recursively():
     assert spec_differences({"x": 1, "kit_version": "0"}, {"x": 1, "kit_version": "1"}, ignore=("kit_version",)) == []
 
 
+def test_a_field_added_later_at_the_value_earlier_trials_had_is_no_difference():
+    """0.4 added PRQ readings to LearnParams; a trial stored before has no such field and meant the
+    value ADDED_PARAMS names, at any depth; another value, or another field, is a difference."""
+    from keepaway_lite.lab.protocol import ADDED_PARAMS
+
+    new = trial_identity(R43, {"3v2-scratch-s0": trial_identity(S32)})
+    old = json.loads(json.dumps(new))
+    for ident in (old, old["reuses"]["3v2-scratch-s0"]):
+        for name in ADDED_PARAMS:
+            del ident["params"][name]
+    assert spec_differences(old, new, implied=ADDED_PARAMS) == []
+    assert spec_differences(old, new) != []  # without the rule: every added field differs
+    asked = trial_identity(replace(R43, params=replace(R43.params, warmup=5)), {"3v2-scratch-s0": new["reuses"]["3v2-scratch-s0"]})
+    assert spec_differences(old, asked, implied=ADDED_PARAMS) == ["params.warmup: (missing) -> 5"]
+    del old["params"]["p_min"]  # not a field added later: its absence is a difference
+    assert "params.p_min: (missing) -> 0.0" in spec_differences(old, new, implied=ADDED_PARAMS)
+
+
 def test_done_json_records_the_spec_and_the_provenance(tmp_path):
     import platform
 

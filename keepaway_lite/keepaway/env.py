@@ -277,24 +277,30 @@ class KeepawayEnv:
     def reset_positions(self) -> tuple[list[tuple[float, float]], tuple[float, float]]:
         """Draw the referee's start positions (keepers then takers, and the ball), m."""
         cfg = self.config
-        rng = self.rng
         hl, hw = cfg.field_length / 2.0, cfg.field_width / 2.0
         j, c = cfg.start_slot_jitter, cfg.centre_slot_jitter
-        slot = uniform_index(rng.random(), cfg.n_keepers)
+        # one draw of all the uniforms, u[k] the k-th rng.random(); rng.uniform(a, b) is a + (b - a) u
+        # to the last bit, so these are the numbers one call per coordinate would give
+        u = self.rng.random(1 + 2 * (cfg.n_keepers + cfg.n_takers)).tolist()
+        slot = uniform_index(u[0], cfg.n_keepers)
         players: list[tuple[float, float]] = []
+        k = 1
         for _ in range(cfg.n_keepers):
+            a, b = u[k], u[k + 1]
+            k += 2
             if slot == 0:
-                p = (-hl + rng.uniform(0, j), -hw + rng.uniform(0, j))
+                p = (-hl + j * a, -hw + j * b)
             elif slot == 1:
-                p = (hl - rng.uniform(0, j), -hw + rng.uniform(0, j))
+                p = (hl - j * a, -hw + j * b)
             elif slot == 2:
-                p = (hl - rng.uniform(0, j), hw - rng.uniform(0, j))
+                p = (hl - j * a, hw - j * b)
             else:
-                p = (rng.uniform(-c, c), rng.uniform(-c, c))
-            players.append((float(p[0]), float(p[1])))
+                p = (-c + (c - -c) * a, -c + (c - -c) * b)
+            players.append(p)
             slot = (slot + 1) % cfg.n_keepers
         for _ in range(cfg.n_takers):
-            players.append((float(-hl + rng.uniform(0, j)), float(hw - rng.uniform(0, j))))
+            players.append((-hl + j * u[k], hw - j * u[k + 1]))
+            k += 2
         ball = (-hl + cfg.ball_start_offset, -hw + cfg.ball_start_offset)
         return players, ball
 
@@ -347,6 +353,11 @@ class KeepawayEnv:
     # -- episodes -----------------------------------------------------------------
     def begin_episode(self, agents: Sequence[Any]) -> Frame:
         """Start an episode with one agent per keeper (physical order 0..N-1)."""
+        self._begin(agents)
+        return self.frame()
+
+    def _begin(self, agents: Sequence[Any]) -> None:
+        """:meth:`begin_episode` without its frame."""
         n = self.config.n_keepers
         if len(agents) != n:
             raise ValueError(f"agents must have n_keepers = {n} entries, got {len(agents)}")
@@ -359,7 +370,6 @@ class KeepawayEnv:
         self._reset_episode_state()
         self._start_cycle = self.total_cycles
         self.world.ensure_noise()
-        return self.frame()
 
     @property
     def cycle(self) -> int:
@@ -460,7 +470,7 @@ class KeepawayEnv:
         for the end of the cycle and the next one's deciders, and pymunk's step.
         ``max_cycles`` (None: no limit) raises RuntimeError when exceeded.
         """
-        self.begin_episode(agents)
+        self._begin(agents)
         team = self._episode_team = self.compiled_team(agents)
         try:
             return self._play(team, max_cycles)
@@ -483,6 +493,7 @@ class KeepawayEnv:
                 w.space_link.body_ids, self.deciders, self.first, self.rewards, self.states) + native
         if team is not None:
             team_arrays: tuple[Any, ...] = (team._reals, team._ints, team._layout, team._mark)
+            team.prepare()  # the keepers' buffers full: their first decisions need no call back
         else:
             team_arrays = _NO_TEAM
         limit = -1 if max_cycles is None else max_cycles

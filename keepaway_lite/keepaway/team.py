@@ -91,6 +91,8 @@ class CompiledTeam:
         for name, view in views.items():
             setattr(self, "_" + name, view)
         self._ki, self._kf = views["keepers_i"], views["keepers_f"]
+        # read-only views of the trace sets: a slice of one is read-only too (what write-back hands the learners)
+        self._traces_ro, self._trace_values_ro = _frozen(self._traces), _frozen(self._trace_values)
         self._end_args = (self._reals, self._ints, self._layout, self._mark)
 
     # -- building ------------------------------------------------------------------------------
@@ -151,6 +153,11 @@ class CompiledTeam:
         for i in np.flatnonzero(started[:self.n_keepers]):
             self._write_back(int(i))
 
+    def prepare(self) -> None:
+        """Before an episode: fill the keepers' buffers of uniforms (read ahead, rewound at :meth:`end`:
+        it changes no draw), so the episode's first decisions need no call back to Python."""
+        self._refill()
+
     # -- buffers -------------------------------------------------------------------------------
     def _refill(self) -> None:
         """Top up every buffer short of what the next call needs, its unread tail kept first, and
@@ -208,7 +215,7 @@ class CompiledTeam:
         h = ki[L.KI_H]
         la.active = False
         la.h = h
-        la.sources = [SOURCES[c] for c in self._sources[i, :h].tolist()]
+        la.sources = list(map(SOURCES.__getitem__, self._sources[i, :h].tolist()))
         la._ret, la._undiscounted, la._discount = kf[L.KF_RETURN], kf[L.KF_UNDISCOUNTED], kf[L.KF_DISCOUNT]
         la._state = self._last_state[i].copy()
         la._action = ki[L.KI_ACTION]
@@ -217,8 +224,8 @@ class CompiledTeam:
         learner = k.learner
         # the traces after the terminal backup (the learner clears them at its next begin_episode): views,
         # read-only, of the team's, which the next episode of this keeper overwrites
-        learner._traces = tuple(_frozen(t) for t in (self._traces[i, L.T_INDEX, :n], self._traces[i, L.T_TILE, :n],
-                                                     self._trace_values[i, :n]))
+        traces = self._traces_ro
+        learner._traces = (traces[i, L.T_INDEX, :n], traces[i, L.T_TILE, :n], self._trace_values_ro[i, :n])
         learner._version += 1
         learner._q_memo = None
         if ki[L.KI_STRATEGY] == L.EPSILON_GREEDY:
@@ -543,7 +550,7 @@ def _build(agents: list[Any], engine: str) -> CompiledTeam:
         traces[i, L.T_INDEX, :index.size] = index
         traces[i, L.T_TILE, :index.size] = tile
         trace_values[i, :index.size] = value
-    block = max(64, 8 * n + 8)
+    block = max(256, 8 * n + 8)
     arrays = dict(keepers_i=ki, keepers_f=kf, weights=weights, traces=traces, trace_values=trace_values, last_tiles=last_tiles,
                   coders_f=coders_f, coders_n=coders_n, coders_base=coders_base, library=library, prq=prq,
                   uniforms=np.zeros((len(plan.gens), block)), cursor=np.zeros((len(plan.gens), 3), dtype=np.int64),

@@ -83,6 +83,12 @@ P_MIN_MAX = 1.0 / (1 + max(len(v) for v in REUSE_SOURCES.values()))
 """Largest :attr:`LearnParams.p_min`: 1 / (choices of Table 5's largest library, 5v4: two past + the new)."""
 
 
+ADDED_PARAMS: dict[str, Any] = {"tau0": 0.0, "tau_clock": "episode", "warmup": 0, "gain": "mean"}
+""":class:`LearnParams` fields added after trials were stored (0.4's PRQ readings), with the value
+every trial made before them had: a stored spec without the field means that value
+(:func:`~keepaway_lite.lab.provenance.spec_differences`)."""
+
+
 @dataclass(frozen=True)
 class LearnParams:
     """How each keeper learns (the paper's section 4.3 values as defaults).

@@ -203,7 +203,8 @@ def _flatten(d: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def spec_differences(
-    old: TMapping[str, Any] | None, new: TMapping[str, Any], ignore: Iterable[str] = ()
+    old: TMapping[str, Any] | None, new: TMapping[str, Any], ignore: Iterable[str] = (),
+    implied: TMapping[str, Any] | None = None,
 ) -> list[str]:
     """The fields in which the identity ``old`` (recorded) differs from ``new`` (asked for).
 
@@ -211,6 +212,9 @@ def spec_differences(
     nested identities of reused trials included; a different (or absent) code fingerprint
     reads ``"code: made by other code (code fingerprint OLD -> NEW)"``. ``ignore`` lists field names left out
     at any depth (e.g. ``("kit_version",)``). ``old`` None: the whole spec is missing.
+    ``implied`` maps a ``params`` field added to the kit after some trials were stored to the
+    value every trial made before it had: such a field absent from ``old`` is no difference when
+    ``new`` asks for that value (:data:`keepaway_lite.lab.protocol.ADDED_PARAMS`).
     """
     if old is None:
         return ["no recorded spec (made before trials recorded their spec)"]
@@ -222,6 +226,10 @@ def spec_differences(
             continue
         va, vb = a.get(path, _MISSING), b.get(path, _MISSING)
         if va == vb:
+            continue
+        parts = path.split(".")
+        if (va == _MISSING and implied and len(parts) >= 2 and parts[-2] == "params"
+                and parts[-1] in implied and vb == implied[parts[-1]]):
             continue
         if path.split(".")[-1] == CODE_FIELD:
             lines.append(f"{path}: made by other code (code fingerprint {_short(va)} -> {_short(vb)})")

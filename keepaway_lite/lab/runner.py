@@ -55,7 +55,7 @@ from typing import Mapping as TMapping
 from keepaway_lite.lab import provenance
 from keepaway_lite.lab.executors import _InlineExecutor, _worker_temp
 from keepaway_lite.lab.progress import Progress, _Channel
-from keepaway_lite.lab.protocol import TrialSpec, reuse_folder_keepers
+from keepaway_lite.lab.protocol import ADDED_PARAMS, TrialSpec, reuse_folder_keepers
 from keepaway_lite.lab.provenance import (
     CODE_FIELD,
     environment,
@@ -295,7 +295,7 @@ def verify_run(
         if t.key not in identities:
             out[t.key] = ["a trial it reuses has not finished"]
             continue
-        diffs = spec_differences(done.get("spec"), identities[t.key], ignore=ignore)
+        diffs = spec_differences(done.get("spec"), identities[t.key], ignore=ignore, implied=ADDED_PARAMS)
         if diffs:
             out[t.key] = diffs
     return out
@@ -387,7 +387,7 @@ def _finished(trials: Sequence[TrialSpec], out: Path, identities: TMapping[str, 
             continue
         if done is None:
             continue
-        diffs = spec_differences(done.get("spec"), identities[t.key])
+        diffs = spec_differences(done.get("spec"), identities[t.key], implied=ADDED_PARAMS)
         if diffs:
             mismatched[t.key] = diffs
         else:
