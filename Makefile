@@ -12,6 +12,8 @@ RUN_STAMP := $(VENV)/.installed-run
 CHROMIUM  := /usr/bin/chromium
 SOLUTIONS := build/solutions
 NBVAL     := --nbval-lax --nbval-current-env --nbval-cell-timeout=600 -p no:cacheprovider
+# pytest-xdist: one worker per core; --dist loadscope keeps a module (a notebook: its cells in order) on one worker
+XDIST     := -n auto --dist loadscope
 
 $(STAMP): environment.txt pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -34,8 +36,8 @@ run: $(RUN_STAMP)
 ## (full size: a shipped output that a fresh run no longer gives fails), and the solutions run.
 test: $(STAMP)
 	@test -x $(CHROMIUM) || echo "browser test skipped: no Chromium at $(CHROMIUM)"
-	KEEPAWAY_FAST=1 MPLBACKEND=Agg $(PY) -m pytest tests -q -rs -p no:cacheprovider
-	env -u CI -u KEEPAWAY_FAST MPLBACKEND=Agg $(PY) -m pytest notebooks $(NBVAL) -q
+	KEEPAWAY_FAST=1 MPLBACKEND=Agg $(PY) -m pytest tests -q -rs -p no:cacheprovider $(XDIST)
+	env -u CI -u KEEPAWAY_FAST MPLBACKEND=Agg $(PY) -m pytest notebooks $(NBVAL) -q $(XDIST)
 	@$(MAKE) --no-print-directory test-solutions
 
 ## The solutions version of every notebook (python -m keepaway_lite.course.exercises) under nbval, with
@@ -45,7 +47,7 @@ test: $(STAMP)
 test-solutions: $(STAMP)
 	rm -rf $(SOLUTIONS) && mkdir -p $(dir $(SOLUTIONS)) && ln -sfn ../data $(dir $(SOLUTIONS))data
 	$(PY) -m keepaway_lite.course.exercises notebooks/*.ipynb --out $(SOLUTIONS) > /dev/null
-	env -u CI -u KEEPAWAY_FAST KEEPAWAY_SOLUTIONS=1 MPLBACKEND=Agg $(PY) -m pytest $(SOLUTIONS) $(NBVAL) -q
+	env -u CI -u KEEPAWAY_FAST KEEPAWAY_SOLUTIONS=1 MPLBACKEND=Agg $(PY) -m pytest $(SOLUTIONS) $(NBVAL) -q $(XDIST)
 
 ## The real-browser test alone (skipped, saying so, without /usr/bin/chromium).
 test-browser: $(STAMP)

@@ -266,6 +266,7 @@ def test_default_arms_are_the_papers_and_all_adds_the_transfer_arms():
     assert by["4v3-candidates-s0"].transfer.fill is None
     assert by["4v3-candidates-s0"].transfer.candidates == ("names", "farthest", "swap-T2-T3")
     assert ex.parse_arms("value,scratch") == ("scratch", "value")
+    assert ex.parse_arms("reuse") == ("scratch", "reuse")  # every arm is paired against scratch: it always runs
     with pytest.raises(ValueError, match="arms must be one of"):
         ex.parse_arms("scratch,valu")
     with pytest.raises(ValueError, match="transfer must be None for arm 'reuse'"):

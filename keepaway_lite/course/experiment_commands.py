@@ -90,7 +90,7 @@ def _add_reproduce(sub: Any) -> None:
     p.add_argument("--field", type=float, default=25.0, help="side of the square play region, m")
     p.add_argument("--arms", default="paper",
                    help=f"which arms: 'paper' (scratch and reuse, Table 5; the default), 'all', or a comma list "
-                        f"of {', '.join(ALL_ARMS)}")
+                        f"of {', '.join(ALL_ARMS)} (scratch always runs: every arm is paired against it)")
     add_dataclass_arguments(p, LearnParams, skip=("field_size",))
     add_dataclass_arguments(p, TransferParams, prefix="transfer_")
     p.set_defaults(func=_cmd_reproduce)

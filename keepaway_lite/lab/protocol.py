@@ -361,7 +361,8 @@ def canonical_task(task: str) -> str:
 
 def parse_arms(text: str | Sequence[str]) -> tuple[str, ...]:
     """The arms a run asks for, in :data:`ALL_ARMS` order: ``"paper"`` (scratch and reuse, Table 5),
-    ``"all"``, or a comma-separated list / sequence of arm names (ValueError naming a bad one)."""
+    ``"all"``, or a comma-separated list / sequence of arm names (ValueError naming a bad one).
+    ``"scratch"`` is always among them: every other arm is measured against it, paired by seed."""
     names = [str(a).strip() for a in (text.split(",") if isinstance(text, str) else text) if str(a).strip()]
     chosen: set[str] = set()
     for n in names:
@@ -373,6 +374,7 @@ def parse_arms(text: str | Sequence[str]) -> tuple[str, ...]:
             chosen.add(check_choice("arms", n, ALL_ARMS + ("paper", "all")))
     if not chosen:
         raise ValueError(f"arms must name at least one of {ALL_ARMS}, 'paper' or 'all', got {text!r}")
+    chosen.add("scratch")
     return tuple(a for a in ALL_ARMS if a in chosen)
 
 

@@ -734,43 +734,44 @@ def end(started: np.ndarray, reward: np.ndarray, keepers_i: np.ndarray, keepers_
 # -- the team's arrays from two flat ones -----------------------------------------------------
 
 @kernel
-def view1(heap: np.ndarray, layout: np.ndarray, v: int) -> np.ndarray:
-    """View ``v`` of ``heap``: ``layout[v]`` = (offset, length, 1, 1)."""
-    o = layout[v, 0]
-    return heap[o:o + layout[v, 1]]
+def view1(heap: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """The view of ``heap`` that a ``layout`` row = (offset, length, 1, 1) cuts out. (A view is named
+    by its row, not by its index V_*: a constant argument would make Numba compile a copy per value.)"""
+    o = row[0]
+    return heap[o:o + row[1]]
 
 
 @kernel
-def view2(heap: np.ndarray, layout: np.ndarray, v: int) -> np.ndarray:
-    """View ``v`` of ``heap``: ``layout[v]`` = (offset, rows, columns, 1)."""
-    o = layout[v, 0]
-    return heap[o:o + layout[v, 1] * layout[v, 2]].reshape(layout[v, 1], layout[v, 2])
+def view2(heap: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """The view of ``heap`` that a ``layout`` row = (offset, rows, columns, 1) cuts out."""
+    o = row[0]
+    return heap[o:o + row[1] * row[2]].reshape(row[1], row[2])
 
 
 @kernel
-def view3(heap: np.ndarray, layout: np.ndarray, v: int) -> np.ndarray:
-    """View ``v`` of ``heap``: ``layout[v]`` = (offset, d0, d1, d2)."""
-    o = layout[v, 0]
-    return heap[o:o + layout[v, 1] * layout[v, 2] * layout[v, 3]].reshape(layout[v, 1], layout[v, 2], layout[v, 3])
+def view3(heap: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """The view of ``heap`` that a ``layout`` row = (offset, d0, d1, d2) cuts out."""
+    o = row[0]
+    return heap[o:o + row[1] * row[2] * row[3]].reshape(row[1], row[2], row[3])
 
 
 @kernel
 def team_decide(first: np.ndarray, reward: np.ndarray, svec: np.ndarray, deciders: np.ndarray, actions: np.ndarray,
                 reals: np.ndarray, ints: np.ndarray, layout: np.ndarray, mark: np.ndarray, sources: np.ndarray) -> int:
     """:func:`decide` over the team's arrays cut out of ``reals`` and ``ints`` (:data:`VIEWS`)."""
-    return decide(first, reward, svec, deciders, actions, view2(ints, layout, V_KEEPERS_I),
-                  view2(reals, layout, V_KEEPERS_F), view1(reals, layout, V_WEIGHTS), view3(ints, layout, V_TRACES),
-                  view2(reals, layout, V_TRACE_VALUES), view2(ints, layout, V_LAST_TILES),
-                  view3(reals, layout, V_CODERS_F), view2(ints, layout, V_CODERS_N), view3(ints, layout, V_CODERS_BASE),
-                  view2(ints, layout, V_LIBRARY), view3(reals, layout, V_PRQ), view2(reals, layout, V_UNIFORMS),
-                  view2(ints, layout, V_CURSOR), sources, mark, view2(reals, layout, V_LAST_STATE),
-                  view2(reals, layout, V_SCRATCH))
+    return decide(first, reward, svec, deciders, actions, view2(ints, layout[V_KEEPERS_I]),
+                  view2(reals, layout[V_KEEPERS_F]), view1(reals, layout[V_WEIGHTS]), view3(ints, layout[V_TRACES]),
+                  view2(reals, layout[V_TRACE_VALUES]), view2(ints, layout[V_LAST_TILES]),
+                  view3(reals, layout[V_CODERS_F]), view2(ints, layout[V_CODERS_N]), view3(ints, layout[V_CODERS_BASE]),
+                  view2(ints, layout[V_LIBRARY]), view3(reals, layout[V_PRQ]), view2(reals, layout[V_UNIFORMS]),
+                  view2(ints, layout[V_CURSOR]), sources, mark, view2(reals, layout[V_LAST_STATE]),
+                  view2(reals, layout[V_SCRATCH]))
 
 
 @kernel
 def team_end(started: np.ndarray, reward: np.ndarray, reals: np.ndarray, ints: np.ndarray, layout: np.ndarray,
              mark: np.ndarray) -> int:
     """:func:`end` over the team's arrays cut out of ``reals`` and ``ints`` (:data:`VIEWS`)."""
-    return end(started, reward, view2(ints, layout, V_KEEPERS_I), view2(reals, layout, V_KEEPERS_F),
-               view1(reals, layout, V_WEIGHTS), view3(ints, layout, V_TRACES), view2(reals, layout, V_TRACE_VALUES),
-               view2(ints, layout, V_LAST_TILES), view3(reals, layout, V_PRQ), mark)
+    return end(started, reward, view2(ints, layout[V_KEEPERS_I]), view2(reals, layout[V_KEEPERS_F]),
+               view1(reals, layout[V_WEIGHTS]), view3(ints, layout[V_TRACES]), view2(reals, layout[V_TRACE_VALUES]),
+               view2(ints, layout[V_LAST_TILES]), view3(reals, layout[V_PRQ]), mark)
