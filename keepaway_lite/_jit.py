@@ -141,58 +141,6 @@ def cache_root() -> Path:
     return Path(base) / "keepaway_lite" / "numba"
 
 
-VECTORIZE_SETTINGS = ("LOOP_VECTORIZE", "SLP_VECTORIZE")
-"""Numba's settings (``numba.config``; environment ``NUMBA_<NAME>``) that the kernels compile with off."""
-
-_scalar_depth = [0]
-_scalar_saved: dict[str, Any] = {}
-
-
-def _is_kernel_twin(dispatcher: Any) -> bool:
-    return getattr(getattr(dispatcher, "py_func", None), "__module__", "").endswith(".__numba__")
-
-
-def _scalar_compiles() -> None:
-    """Compile the kernels without LLVM's loop and SLP vectorizers (registered once).
-
-    The kernels are scalar code over short loops: the vectorizers find little to do there
-    and take about half of the first compile's time; without them the compiled code is as
-    fast (``python -m keepaway_lite bench``) and gives the same numbers (no fast-math: LLVM
-    never reorders a floating-point sum). The settings change only while a kernel compiles
-    and are restored after, so other Numba code in the process keeps Numba's defaults; a
-    setting the user chose through ``NUMBA_LOOP_VECTORIZE`` / ``NUMBA_SLP_VECTORIZE`` is kept.
-    """
-    from numba.core import config as numba_config
-    from numba.core import event
-
-    if _scalar_saved.get("registered"):
-        return
-    _scalar_saved["registered"] = True
-    chosen = [k for k in VECTORIZE_SETTINGS if f"NUMBA_{k}" in os.environ]
-
-    class _Scalar(event.Listener):
-        def on_start(self, ev: Any) -> None:
-            if not _is_kernel_twin(ev.data.get("dispatcher")) and _scalar_depth[0] == 0:
-                return
-            if _scalar_depth[0] == 0:
-                for k in VECTORIZE_SETTINGS:
-                    if k not in chosen:
-                        _scalar_saved[k] = getattr(numba_config, k)
-                        setattr(numba_config, k, 0)
-            _scalar_depth[0] += 1
-
-        def on_end(self, ev: Any) -> None:
-            if _scalar_depth[0] == 0:
-                return
-            _scalar_depth[0] -= 1
-            if _scalar_depth[0] == 0:
-                for k in VECTORIZE_SETTINGS:
-                    if k in _scalar_saved:
-                        setattr(numba_config, k, _scalar_saved.pop(k))
-
-    event.register("numba:compile", _Scalar())
-
-
 def _compile(module: str) -> types.ModuleType:
     try:
         import numba
@@ -201,7 +149,6 @@ def _compile(module: str) -> types.ModuleType:
         raise ImportError(
             "engine 'numba' needs the numba package (pip install numba); engine='python' runs "
             "the same kernels uncompiled") from None
-    _scalar_compiles()
     plain = importlib.import_module(module)
     for dep in _dependencies(plain):
         if dep not in _compiled:

@@ -38,39 +38,3 @@ def test_the_cache_folder_follows_the_constants_a_kernel_imports(monkeypatch):
 def test_an_unknown_engine_is_a_sentence():
     with pytest.raises(ValueError, match=r"engine must be one of 'numba', 'python', got 'jax'"):
         _jit.kernels("keepaway_lite.keepaway.kernels.physics", "jax")
-
-
-def test_kernels_compile_without_the_vectorizers_and_other_code_keeps_numbas_settings():
-    """While a kernel compiles, numba.config's loop and SLP vectorizers are off (half the first
-    compile's time, the same numbers); before and after, and for other Numba code, they are
-    what Numba had."""
-    import numba
-    from numba.core import config, event
-
-    k_nb = _jit.kernels("keepaway_lite.keepaway.kernels.physics", "numba")
-    seen = []
-
-    class Spy(event.Listener):
-        def on_start(self, ev):
-            seen.append((ev.data["dispatcher"].py_func.__name__, config.LOOP_VECTORIZE, config.SLP_VECTORIZE))
-
-        def on_end(self, ev):
-            pass
-
-    before = (config.LOOP_VECTORIZE, config.SLP_VECTORIZE)
-    spy = Spy()
-    event.register("numba:compile", spy)
-    try:
-        fresh = numba.njit(k_nb.hyp.py_func)  # the kernel's own function, not cached: compiled now
-        assert fresh(3.0, 4.0) == 5.0
-
-        @numba.njit
-        def plain(x):
-            return x + 1
-
-        assert plain(1) == 2
-    finally:
-        event.unregister("numba:compile", spy)
-    assert ("hyp", 0, 0) in seen
-    assert ("plain",) + before in seen
-    assert (config.LOOP_VECTORIZE, config.SLP_VECTORIZE) == before
