@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from importlib.util import find_spec
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 if find_spec("gymnasium") is not None:  # the optional [envs] extra: register the Gymnasium ids
     from keepaway_lite import envs  # noqa: F401  (gymnasium.make works after ``import keepaway_lite``)

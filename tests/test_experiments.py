@@ -351,7 +351,7 @@ def test_baselines_are_cached_with_their_identity_and_refused_when_made_otherwis
     ex.reproduce(TINY, seeds=1, out_dir=tmp_path, baseline_episodes=2, progress=False)
     doc = json.loads((tmp_path / "baselines.json").read_text())
     assert doc["identity"] == {"field_size": 25.0, "episodes": 2, "seed": 0, "policies": ["random", "pass-k2"],
-                               "tasks": ["3v2", "4v3", "5v4"], "kit_version": "0.3.0",
+                               "tasks": ["3v2", "4v3", "5v4"], "kit_version": "0.4.0",
                                "code": provenance.code_fingerprint()}
     # other settings: refused before any trial runs, naming the field; replaced on request
     with pytest.raises(ex.SpecMismatchError,

@@ -78,7 +78,7 @@ def test_done_json_records_the_spec_and_the_provenance(tmp_path):
     assert on_disk["spec"]["task"] == "3v2" and on_disk["spec"]["hours"] == H and on_disk["spec"]["reuses"] == {}
     prov = on_disk["provenance"]
     # each field against its source, not against the function that made it
-    assert prov["kit_version"] == "0.3.0" and prov["numpy"] == numpy.__version__ and prov["pymunk"] == pymunk.version
+    assert prov["kit_version"] == "0.4.0" and prov["numpy"] == numpy.__version__ and prov["pymunk"] == pymunk.version
     assert prov["python"] == platform.python_version() and prov["cores"] == os.cpu_count()
     assert prov["host"] == socket.gethostname() and prov["wall_seconds"] > 0
     assert re.fullmatch(r"[0-9a-f]{64}", prov["code"]) and prov["code"] == on_disk["spec"]["code"]
