@@ -168,8 +168,8 @@ def assert_same_agents(expected: list, got: list) -> None:
     for i, (a, b) in enumerate(zip(expected, got)):
         la, lb = _inner(a), _inner(b)
         assert la.history == lb.history, f"keeper {i + 1}"
-        assert (la.active, la.h, la.sources, la._ret, la._undiscounted, la._discount, la._action) == \
-               (lb.active, lb.h, lb.sources, lb._ret, lb._undiscounted, lb._discount, lb._action)
+        assert (la.active, la.h, la.sources, la._ret, la._undiscounted, la._discount, la._action, la.episode_h) == \
+               (lb.active, lb.h, lb.sources, lb._ret, lb._undiscounted, lb._discount, lb._action, lb.episode_h)
         if la._state is not None:
             np.testing.assert_array_equal(lb._state, la._state)
         np.testing.assert_array_equal(b.learner.weights, a.learner.weights)

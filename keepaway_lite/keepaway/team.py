@@ -220,6 +220,8 @@ class CompiledTeam:
         la._state = self._last_state[i].copy()
         la._action = ki[L.KI_ACTION]
         la.history.append(EpisodeRecord(la._ret, la._undiscounted, h, tuple(la.sources)))
+        if ki[L.KI_CLOCK] == L.CLOCK_EPISODE:  # PRQ's psi per episode: the step index of the episode just played
+            la.episode_h = ki[L.KI_EPISODE]
         n = ki[L.KI_N_TRACES]
         learner = k.learner
         # the traces after the terminal backup (the learner clears them at its next begin_episode): views,
