@@ -296,6 +296,9 @@ def run_version(metrics: TMapping[str, Any]) -> str:
 
 SHORT_TICKS_FROM = 3
 """With more runs than this, :func:`draw_variant_metrics` labels each by its short name (``"p-min"``)."""
+CROWDED_TICKS_FROM = 6
+"""With more runs than this, :func:`draw_variant_metrics` labels each by its name alone, slanted (its
+scratch arm's mean is the band's line): two lines a tick would run into the next."""
 
 
 def draw_variant_metrics(
@@ -333,8 +336,11 @@ def draw_variant_metrics(
                     fontsize=9)
     versions = {run_version(runs[n]) for n in names}
     short = len(names) > SHORT_TICKS_FROM
+    crowded = len(names) > CROWDED_TICKS_FROM
 
     def tick(name: str) -> str:
+        if crowded:
+            return name + (f" (kit {run_version(runs[name])})" if len(versions) > 1 else "")
         sc = runs[name]["arms"].get(f"{task}/scratch", {}).get(metric) or {}
         own = f"scratch {sc['mean']:.2f}" if sc.get("mean") is not None else ""
         if short:  # many runs side by side: the run's name, and its version only when the versions differ
@@ -344,7 +350,10 @@ def draw_variant_metrics(
             f"\n(kit {run_version(runs[name])}{'; ' + own if own else ''})"
 
     ax.set_xticks(range(len(names)))
-    ax.set_xticklabels([tick(n) for n in names], fontsize=9)
+    if crowded:
+        ax.set_xticklabels([tick(n) for n in names], fontsize=9, rotation=45, ha="right", rotation_mode="anchor")
+    else:
+        ax.set_xticklabels([tick(n) for n in names], fontsize=9)
     ax.set_xlim(-0.5, len(names) - 0.5)
     unit = "s" if metric.endswith("_s") else ("h" if metric.endswith("_h") else "")
     ax.set_ylabel(f"{metric.removesuffix('_s').removesuffix('_h').replace('_', ' ')} ({unit})")

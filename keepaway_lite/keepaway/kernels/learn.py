@@ -570,8 +570,9 @@ def keeper_decision(i: int, first: bool, reward: float, x: np.ndarray, keepers_i
                     sources: np.ndarray, mark: np.ndarray, last_state: np.ndarray, tiles: np.ndarray,
                     q: np.ndarray, past_x: np.ndarray, past_tiles: np.ndarray, past_q: np.ndarray) -> int:
     """Keeper i's decision in state ``x``: ``start(x)`` when ``first``, else ``step(reward, x)``
-    (accrue, choose on Q(x, .), then the backup of the previous decision with the action chosen); a PRQ keeper whose tau counts decisions then adds
-    tau_step. Returns the action, or an error status (< 0)."""
+    (accrue, choose on Q(x, .), then the backup of the previous decision with the action chosen);
+    a PRQ keeper whose tau counts decisions then adds tau_step. Returns the action, or an error
+    status (< 0)."""
     c = keepers_i[i, KI_CODER]
     nv = coders_n[c, 0]
     nt = coders_n[c, 1]
@@ -591,7 +592,7 @@ def keeper_decision(i: int, first: bool, reward: float, x: np.ndarray, keepers_i
         if not math.isfinite(reward):
             return error(ERR_REWARD, i)
         accrue(i, reward, keepers_f)
-    # LearningAgent._choose: h counts decisions, or time in step_seconds (the psi clock)
+    # LearningAgent._choose: h counts decisions, time in step_seconds, or the episodes (the psi clock)
     h = keepers_i[i, KI_H] + 1
     keepers_i[i, KI_H] = h
     clock = keepers_i[i, KI_CLOCK]
