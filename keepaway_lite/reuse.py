@@ -70,6 +70,13 @@ def selection_probabilities(w: np.ndarray, tau: float, p_min: float = 0.0) -> np
     return p
 
 
+def draw_choice(probabilities: np.ndarray, u: float) -> int:
+    """The choice j that a uniform ``u`` in [0, 1) picks with P(j) = ``probabilities[j]`` (the
+    first whose cumulative probability exceeds ``u`` times the total)."""
+    cdf = np.cumsum(probabilities)
+    return int(min(np.searchsorted(cdf, u * cdf[-1], side="right"), len(cdf) - 1))
+
+
 def running_mean(mean: float, count: int, value: float) -> float:
     """(mean * count + value) / (count + 1): W_j after one more episode of return ``value``."""
     return (mean * count + value) / (count + 1)
@@ -452,12 +459,18 @@ class PRQAgent:
     ``p_min`` (not in the paper; 0 by default): a floor under every P(Pi_j), in [0, 1/(n+1)].
     ``warmup``, ``gain``, ``tau_clock``, ``psi_episode``: other readings of Table 2 and of the
     text (:class:`PRQParams`); their defaults are the paper's as the kit reads it.
+    ``initial_gains`` (not in the paper; None: Table 2's W = 0): W_1 .. W_n start at these
+    values, each counted as one return (U_j = 1), e.g. each past policy's gain in its source task.
+    ``forced`` (None, or a choice 0 .. n set before an episode): that episode plays this choice,
+    whatever the softmax says (the draw is still made): how :class:`TeamChoice` makes one choice
+    for a whole team.
     """
 
     def __init__(self, learner: Learner, library: PolicyLibrary | Sequence[Policy], rng: np.random.Generator,
                  psi: float = 1.0, v: float = 0.95, tau0: float = 0.0, tau_step: float = 0.05,
                  gamma: float | None = None, step_seconds: float | None = None, p_min: float = 0.0,
-                 warmup: int = 0, gain: str = "mean", tau_clock: str = "episode", psi_episode: bool = False) -> None:
+                 warmup: int = 0, gain: str = "mean", tau_clock: str = "episode", psi_episode: bool = False,
+                 initial_gains: Sequence[float] | None = None) -> None:
         self.params = PRQParams(psi, v, tau0, tau_step, p_min, warmup, gain, tau_clock, psi_episode)
         if psi_episode and step_seconds is not None:
             raise ValueError("psi_episode and step_seconds are two clocks for pi-reuse's h: give one")
@@ -473,6 +486,14 @@ class PRQAgent:
         check_range("p_min", p_min, 0.0, 1.0 / n)
         self.w = np.zeros(n)
         self.counts = np.zeros(n, dtype=int)
+        if initial_gains is not None:
+            g = np.asarray(initial_gains, dtype=float)
+            if g.shape != (n - 1,) or not np.all(np.isfinite(g)):
+                raise ValueError(f"initial_gains must be {n - 1} finite numbers (one per library policy), "
+                                 f"got {list(np.atleast_1d(g))}")
+            self.w[1:] = g
+            self.counts[1:] = 1
+        self.forced: int | None = None
         self.tau = float(tau0)
         self.history: list[PRQEpisode] = []
         self._chosen = 0
@@ -488,13 +509,17 @@ class PRQAgent:
         p = self.params
         self._probs = selection_probabilities(self.w, self.tau, p.p_min)
         self._tau_choice = self.tau
-        cdf = np.cumsum(self._probs)
-        self._chosen = int(min(np.searchsorted(cdf, self.rng.random() * cdf[-1], side="right"), len(cdf) - 1))
+        self._chosen = draw_choice(self._probs, self.rng.random())
         least = int(np.argmin(self.counts))
         if self.counts[least] < p.warmup:  # warm-up: the least played choice, for certain
             self._chosen = least
             self._probs = np.zeros(len(self.w))
             self._probs[least] = 1.0
+        if self.forced is not None:  # the team's choice, for certain
+            check_int("forced", self.forced, 0, len(self.w) - 1)
+            self._chosen = int(self.forced)
+            self._probs = np.zeros(len(self.w))
+            self._probs[self._chosen] = 1.0
         self.agent.strategy = self._greedy if self._chosen == 0 else self._reuse[self._chosen - 1]
         self.agent.episode_h = len(self.history) + 1 if p.psi_episode else None
         action = self.agent.start(state)
@@ -536,6 +561,89 @@ class PRQAgent:
     @property
     def returns(self) -> np.ndarray:
         return np.array([e.ret for e in self.history])
+
+
+class TeamChoice:
+    """One PRQ choice for a whole team each episode: Table 2 run by the team, not by each keeper
+    (a reading of the paper, which does not say who chooses).
+
+    ``members``: the team's PRQ keepers; ``entries[m][j - 1]``: member m's own choice (1 .. its
+    library size) for the team's past policy j = 1 .. n, or 0 when m lacks that policy (m plays
+    its new policy greedily that episode). The team holds one W_0 .. W_n, U and tau: before
+    each episode (:meth:`before_episode`) it draws j from P(Pi_j) = softmax(tau W)_j (``p_min``
+    floor, ``warmup`` as :class:`PRQParams`) with its own Generator ``rng`` and sets every
+    member's ``forced``; after it (:meth:`after_episode`), R = the mean return of the members
+    that decided in the episode and played j itself (none: W and U unchanged, R recorded as
+    NaN), W_j recomputed with R per ``gain``, tau += tau_step. The members' own W, U and tau
+    go on as bookkeeping; their choice is the team's. Every engine plays this the same way:
+    the choice is made in Python between episodes, the compiled team reads ``forced``.
+    """
+
+    def __init__(self, members: Sequence[PRQAgent], entries: Sequence[Sequence[int]], rng: np.random.Generator,
+                 tau0: float = 0.0, tau_step: float = 0.05, p_min: float = 0.0, warmup: int = 0,
+                 gain: str = "mean", names: Sequence[str] | None = None) -> None:
+        self.params = PRQParams(tau0=tau0, tau_step=tau_step, p_min=p_min, warmup=warmup, gain=gain)
+        if not members:
+            raise ValueError("members must hold at least one PRQ keeper, got none")
+        if len(entries) != len(members):
+            raise ValueError(f"entries must have one row per member ({len(members)}), got {len(entries)}")
+        n_past = len(entries[0])
+        for m, (agent, row) in enumerate(zip(members, entries)):
+            if len(row) != n_past:
+                raise ValueError(f"entries[{m}] must name a choice for each of the team's {n_past} past policies, "
+                                 f"got {len(row)}")
+            for j, e in enumerate(row):
+                check_int(f"entries[{m}][{j}]", e, 0, len(agent.library))
+        n = n_past + 1
+        check_range("p_min", p_min, 0.0, 1.0 / n)
+        self.members = list(members)
+        self.entries = [list(map(int, row)) for row in entries]
+        self.rng = rng
+        self.names = ["new"] + (list(names) if names is not None else [f"Pi_{j}" for j in range(1, n)])
+        if len(self.names) != n:
+            raise ValueError(f"names must name the team's {n_past} past policies, got {len(self.names) - 1}")
+        self.w = np.zeros(n)
+        self.counts = np.zeros(n, dtype=int)
+        self.tau = float(tau0)
+        self.history: list[PRQEpisode] = []
+        self._chosen = 0
+        self._probs = np.full(n, 1.0 / n)
+        self._tau_choice = self.tau
+        self._lengths = [0] * len(self.members)
+
+    def before_episode(self) -> int:
+        """Draw the episode's choice j and hand each member its own; returns j."""
+        p = self.params
+        self._probs = selection_probabilities(self.w, self.tau, p.p_min)
+        self._tau_choice = self.tau
+        self._chosen = draw_choice(self._probs, self.rng.random())
+        least = int(np.argmin(self.counts))
+        if self.counts[least] < p.warmup:
+            self._chosen = least
+            self._probs = np.zeros(len(self.w))
+            self._probs[least] = 1.0
+        j = self._chosen
+        for agent, row in zip(self.members, self.entries):
+            agent.forced = 0 if j == 0 else row[j - 1]
+        self._lengths = [len(a.history) for a in self.members]
+        return j
+
+    def after_episode(self) -> float:
+        """Update W_j with the episode's R (see the class docstring); returns R (NaN: no member played j)."""
+        j = self._chosen
+        rets = [a.history[-1].ret for a, n0, row in zip(self.members, self._lengths, self.entries)
+                if len(a.history) > n0 and (j == 0 or row[j - 1] > 0)]
+        ret = float(np.mean(rets)) if rets else math.nan
+        if rets:
+            self.w[j] = ret if self.params.gain == "last" else running_mean(self.w[j], int(self.counts[j]), ret)
+            self.counts[j] += 1
+        self.history.append(PRQEpisode(j, self._probs.copy(), self._tau_choice, ret, self.w.copy()))
+        self.tau += self.params.tau_step
+        return ret
+
+    def history_arrays(self) -> dict[str, np.ndarray]:
+        """As :meth:`PRQAgent.history_arrays`, for the team's choices."""
+        return PRQAgent.history_arrays(self)  # type: ignore[arg-type]
 
 
 # ---------------------------------------------------------------------------

@@ -142,3 +142,37 @@ def test_whole_episodes_in_kernels_are_the_same_in_both_engines(task):
     for a, b in zip(runs[0][1], runs[1][1]):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_allclose(runs[0][2], runs[1][2], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("reading", ["gain_start=source", "prq_choice=team"])
+def test_the_third_rounds_readings_learn_the_same_in_both_ways(reading, monkeypatch, tmp_path):
+    """The study's third round (W started at the source gains; one choice for the team each
+    episode) on Table 5's chain 3v2 -> 4v3 -> 5v4: the compiled team and the Python agents give
+    the same 5v4 curve, weights, keepers' choices and team choices."""
+    from keepaway_lite.lab import training
+    from keepaway_lite.lab.protocol import LearnParams
+
+    key, value = reading.split("=")
+    params = LearnParams(**{key: value})
+    runs = []
+    for compiled in (True, False):
+        if not compiled:
+            monkeypatch.setattr(KeepawayEnv, "compiled_team", lambda self, agents: None)
+        d = tmp_path / str(compiled)
+        training.save_outcome(training.learn("3v2", 0.05, 0, LearnParams()), d / "3v2", "3v2", 0)
+        r4 = training.learn("4v3", 0.05, 0, params, library_sources=[d / "3v2"], arm="reuse")
+        training.save_outcome(r4, d / "4v3", "4v3", 0)
+        runs.append((r4, training.learn("5v4", 0.05, 0, params, library_sources=[d / "3v2", d / "4v3"],
+                                        arm="reuse")))
+    for one, other in zip(*runs):
+        np.testing.assert_array_equal(one.curve.duration_s, other.curve.duration_s)
+        for a, b in zip(one.agents, other.agents):
+            np.testing.assert_array_equal(a.learner.weights, b.learner.weights)
+            if hasattr(a, "history_arrays"):
+                np.testing.assert_array_equal(a.history_arrays()["chosen"], b.history_arrays()["chosen"])
+                np.testing.assert_array_equal(a.w, b.w)
+        if one.team is not None:
+            np.testing.assert_array_equal(one.team.history_arrays()["chosen"], other.team.history_arrays()["chosen"])
+            np.testing.assert_array_equal(one.team.w, other.team.w)
+    assert (runs[0][1].team is not None) == (key == "prq_choice")
+    assert (runs[0][1].source_gains is not None) == (key == "gain_start")

@@ -121,9 +121,11 @@ def library_generators(agents: list) -> list[np.random.Generator]:
     return gens
 
 
-def play(python_agents: list, team: CompiledTeam, episodes: int, seed: int = 0) -> list[np.ndarray]:
+def play(python_agents: list, team: CompiledTeam, episodes: int, seed: int = 0,
+         choices: tuple | None = None) -> list[np.ndarray]:
     """Drive the Python agents and the team with the same decisions; check every action and,
-    after every episode, every agent. Returns the actions of each cycle."""
+    after every episode, every agent. Returns the actions of each cycle. ``choices``: a
+    TeamChoice over each (the Python agents', the team's), called around every episode."""
     n = len(python_agents)
     coder = python_agents[0].learner.features
     drv = np.random.default_rng(seed)
@@ -135,6 +137,9 @@ def play(python_agents: list, team: CompiledTeam, episodes: int, seed: int = 0) 
     for ep in range(episodes):
         players = [i for i in range(n) if drv.random() < 0.85] or [int(drv.integers(n))]
         started = np.zeros(n, dtype=bool)
+        if choices is not None:
+            assert choices[0].before_episode() == choices[1].before_episode()
+        team.prepare()
         for _ in range(int(drv.integers(1, 41))):
             k = int(drv.integers(1, min(3, len(players)) + 1))
             deciders = np.sort(drv.choice(players, size=k, replace=False)).astype(np.int64)
@@ -157,6 +162,8 @@ def play(python_agents: list, team: CompiledTeam, episodes: int, seed: int = 0) 
             python_agents[i].end(float(ends[i]))
         team.end(started, ends)
         assert_same_agents(python_agents, team.agents)
+        if choices is not None:
+            np.testing.assert_equal(choices[0].after_episode(), choices[1].after_episode())
     return record
 
 
@@ -301,6 +308,52 @@ def test_prq_readings_play_like_the_agents(params):
         assert [e.tau for e in a.history][1] == pytest.approx(params.tau0 + params.tau_step * decisions[0])
     else:
         assert a.tau == pytest.approx(params.tau0 + params.tau_step * len(a.history))
+
+
+def test_a_team_choice_is_each_keepers_own_policy_and_plays_alike_in_both_engines():
+    """prq_choice "team" in 5v4: one draw per episode over (new, the 3v2 source, the 4v3 source);
+    keeper 4, without a 3v2 policy, plays its new policy when the team reuses 3v2's, and its own
+    entry 1 when the team reuses 4v3's; the compiled team makes the same choices as the agents."""
+    from keepaway_lite.lab.training import team_choice
+
+    params = LearnParams(tau_step=0.1, p_min=0.2, prq_choice="team")
+    python_agents, team = twin_teams(lambda: keepers(5, 4, params, [(3, 2), (4, 3)]))
+    origins = [[0, 1], [0, 1], [0, 1], [1], []]
+    twins = [team_choice(agents, origins, 2, params, np.random.default_rng(7), ["3v2", "4v3"])
+             for agents in (python_agents, team.agents)]
+    assert twins[0].entries == [[1, 2], [1, 2], [1, 2], [0, 1]]
+    play(python_agents, team, 50, choices=tuple(twins))
+    t = twins[0]
+    assert {e.chosen for e in t.history} == {0, 1, 2} and t.counts.sum() <= 50
+    for a, row in zip(python_agents[:4], t.entries):  # each keeper played the team's choice, mapped to its own
+        own = [e.chosen for e in a.history]
+        assert set(own) <= {0} | set(row)
+    keeper4 = [e.chosen for e in python_agents[3].history]
+    assert 0 in keeper4 and 1 in keeper4
+    np.testing.assert_array_equal(twins[1].w, t.w)
+    assert [e.chosen for e in twins[1].history] == [e.chosen for e in t.history]
+    assert t.tau == pytest.approx(0.1 * 50)
+    for k, e in enumerate(t.history):  # W_j is the running mean of the team's returns R when j was played
+        assert np.isnan(e.ret) or e.w[e.chosen] == pytest.approx(
+            np.mean([f.ret for f in t.history[:k + 1] if f.chosen == e.chosen and not np.isnan(f.ret)]))
+
+
+def test_gains_started_at_source_values_count_as_one_return_in_both_engines():
+    params = LearnParams(tau_step=0.2)
+
+    def build():
+        agents = keepers(4, 3, params, [(3, 2)])
+        return [PRQAgent(a.learner, a.library, a.rng, tau_step=0.2, initial_gains=[6.0 + i])
+                if isinstance(a, PRQAgent) else a for i, a in enumerate(agents)]
+
+    python_agents, team = twin_teams(build)
+    assert python_agents[1].w.tolist() == [0.0, 7.0] and python_agents[1].counts.tolist() == [0, 1]
+    play(python_agents, team, 30)
+    a = python_agents[0]
+    past = [e.ret for e in a.history if e.chosen == 1]
+    assert past and a.w[1] == pytest.approx((6.0 + sum(past)) / (1 + len(past)))
+    with pytest.raises(ValueError, match="initial_gains must be 1 finite numbers"):
+        PRQAgent(a.learner, a.library, a.rng, initial_gains=[1.0, 2.0])
 
 
 def test_psi_per_episode_is_constant_within_an_episode_and_decays_across():

@@ -322,3 +322,43 @@ def test_candidates_arm_libraries_hold_each_candidate_by_name(source_3v2, tmp_pa
     assert out5.agents[0].names == ["new"] + [f"rho[{k}](keepaway {t} 25x25)" for t in ("3v2", "4v3") for k in kinds]
     assert out5.agents[3].names == ["new"] + [f"rho[{k}](keepaway 4v3 25x25)" for k in kinds]  # no 3v2 keeper 4
     assert isinstance(out5.agents[4], LearningAgent)
+
+
+def test_gains_start_at_each_keepers_source_gain_counted_once(source_3v2, monkeypatch):
+    """gain_start "source": keeper i's W of its 3v2 policy starts at keeper i's mean return when the
+    3v2 team plays its greedy policies (a return is at most its episode's duration), with U = 1."""
+    from keepaway_lite.keepaway.config import KeepawayConfig
+    from keepaway_lite.keepaway.env import KeepawayEnv
+    from keepaway_lite.keepaway.policies import PolicyAgent
+    from keepaway_lite.policy_files import keeper_policy_path, load_policy
+
+    built = {}
+    original = training.make_keepers
+
+    def spy(*args, **kwargs):
+        agents = original(*args, **kwargs)
+        built["start"] = [(a.w.copy(), a.counts.copy()) for a in agents if hasattr(a, "w")]
+        return agents
+
+    monkeypatch.setattr(training, "make_keepers", spy)
+    out = training.learn("4v3", HOURS, 0, LearnParams(gain_start="source"), library_sources=[source_3v2])
+    gains = training.source_gains(source_3v2, 0)
+    assert out.source_gains == [gains] and len(gains) == 3
+    for i, (w, counts) in enumerate(built["start"]):
+        assert w.tolist() == [0.0, gains[i]] and counts.tolist() == [0, 1]
+    team = [PolicyAgent(load_policy(keeper_policy_path(source_3v2, k))) for k in (1, 2, 3)]
+    durations = training.play_episodes(KeepawayEnv(KeepawayConfig.for_task("3v2")), team, "3v2", 0,
+                                       training.SOURCE_GAIN_EPISODES)
+    assert 0 < min(gains) and max(gains) <= np.mean(durations) + 1e-9
+    assert training.source_gains(source_3v2, 0) == gains  # the eval stream: the same every time
+
+
+def test_the_readings_options_are_refused_with_a_sentence():
+    with pytest.raises(ValueError, match="gain_start must be one of 'zero', 'source', got 'one'"):
+        LearnParams(gain_start="one")
+    with pytest.raises(ValueError, match="prq_choice must be one of 'keeper', 'team', got 'all'"):
+        LearnParams(prq_choice="all")
+    with pytest.raises(ValueError, match="prq_choice 'team' grows tau once per team episode: give tau_clock"):
+        LearnParams(prq_choice="team", tau_clock="decision")
+    with pytest.raises(ValueError, match="with prq_choice 'team' give gain_start 'zero'"):
+        LearnParams(prq_choice="team", gain_start="source")

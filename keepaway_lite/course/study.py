@@ -199,6 +199,36 @@ READINGS: dict[str, Reading] = {r.name: r for r in (
         ),
         round=2,
     ),
+    # -- the third round (data/study/PLAN.md, "Third round", 2026-12-22), planned before its runs --
+    Reading(
+        "gain-source",
+        "Does each past policy's W starting at its gain in its source task (counted as one return) "
+        "instead of 0 (Table 2) change the lock-in? The 3v2 policies start near 16 s, the untried new "
+        "policy at 0.",
+        params={"gain_start": "source"},
+        predictions=(
+            Prediction("4v3", "jump_start_s", 0.5, 1.2, "4v3 jump-start about the paper reading's (+0.81 s): "
+                       "the past policy is already the early favourite"),
+            Prediction("4v3", "asymptote_s", None, -2.0, "4v3 late gap at or below -2 s: as locked in on the "
+                       "past policy as the paper reading (-2.59 s), or more"),
+            Prediction("5v4", "asymptote_s", None, -1.0, "5v4 late gap still below -1 s"),
+        ),
+        round=3,
+    ),
+    Reading(
+        "team-choice",
+        "Does one choice of policy for the whole team each episode (shared gains, R the mean return of "
+        "the keepers that played it) instead of one per keeper change either end of the curve?",
+        params={"prq_choice": "team"},
+        predictions=(
+            Prediction("4v3", "jump_start_s", 0.3, 1.2, "4v3 jump-start about the paper reading's: in the "
+                       "first hour the team mostly reuses, as the keepers did one by one"),
+            Prediction("4v3", "asymptote_s", None, -1.0, "4v3 late gap still below -1 s: the team locks in on "
+                       "the past policy as its keepers did"),
+            Prediction("5v4", "asymptote_s", None, -1.0, "5v4 late gap still below -1 s"),
+        ),
+        round=3,
+    ),
 )}
 
 

@@ -539,6 +539,8 @@ class KeepawayEnv:
         rest = self._after_rest + (self.E, self.deciders, self.first, self.rewards, self.states)
         push, step, pull = link.push, link.step, link.pull
         decide = team.decide if team is not None else None
+        if team is not None:
+            team.prepare()
         first, rewards, states, deciders, actions = self.first, self.rewards, self.states, self.deciders, self.actions
         attention = L.S_ATTENTION
         limit = -1 if max_cycles is None else max_cycles

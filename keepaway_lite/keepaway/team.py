@@ -22,6 +22,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from keepaway_lite._jit import check_engine, kernels
+from keepaway_lite._validate import check_int
 from keepaway_lite.keepaway.kernels import learn as L
 from keepaway_lite.reuse import SOURCES, EpisodeRecord, PRQEpisode
 
@@ -94,6 +95,7 @@ class CompiledTeam:
         # read-only views of the trace sets: a slice of one is read-only too (what write-back hands the learners)
         self._traces_ro, self._trace_values_ro = _frozen(self._traces), _frozen(self._trace_values)
         self._end_args = (self._reals, self._ints, self._layout, self._mark)
+        self._prq_keepers = [i for i, k in enumerate(keepers) if k.prq]
 
     # -- building ------------------------------------------------------------------------------
     @classmethod
@@ -155,7 +157,15 @@ class CompiledTeam:
 
     def prepare(self) -> None:
         """Before an episode: fill the keepers' buffers of uniforms (read ahead, rewound at :meth:`end`:
-        it changes no draw), so the episode's first decisions need no call back to Python."""
+        it changes no draw), so the episode's first decisions need no call back to Python; and each
+        PRQ keeper's ``forced`` choice (set between episodes, e.g. by a
+        :class:`~keepaway_lite.reuse.TeamChoice`) into the kernels."""
+        for i in self._prq_keepers:
+            a = self._keepers[i].agent
+            f = a.forced
+            if f is not None:
+                check_int("forced", f, 0, len(a.w) - 1)
+            self._ki[i, L.KI_FORCED] = -1 if f is None else f
         self._refill()
 
     # -- buffers -------------------------------------------------------------------------------
@@ -497,6 +507,7 @@ def _build(agents: list[Any], engine: str) -> CompiledTeam:
         library[e, L.L_STATE_MAP + src_vars:L.L_STATE_MAP + src_vars + len(amap)] = amap
     # keepers
     ki = np.zeros((n, L.KI_COUNT), dtype=np.int64)
+    ki[:, L.KI_FORCED] = -1
     kf = np.zeros((n, L.KF_COUNT))
     caps = []
     n_choices = max([r["lib_count"] + 1 for r in plan.rows if "lib_count" in r], default=1)

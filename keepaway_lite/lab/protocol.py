@@ -78,12 +78,17 @@ TRANSFERRED_EXPLORATION: tuple[str, ...] = ("schedule", "epsilon")
 
 PSI_CLOCKS = ("decision", "cycle", "episode")
 """Choices of :attr:`LearnParams.psi_clock`."""
+GAIN_STARTS = ("zero", "source")
+"""Choices of :attr:`LearnParams.gain_start`."""
+PRQ_CHOICES = ("keeper", "team")
+"""Choices of :attr:`LearnParams.prq_choice`."""
 
 P_MIN_MAX = 1.0 / (1 + max(len(v) for v in REUSE_SOURCES.values()))
 """Largest :attr:`LearnParams.p_min`: 1 / (choices of Table 5's largest library, 5v4: two past + the new)."""
 
 
-ADDED_PARAMS: dict[str, Any] = {"tau0": 0.0, "tau_clock": "episode", "warmup": 0, "gain": "mean"}
+ADDED_PARAMS: dict[str, Any] = {"tau0": 0.0, "tau_clock": "episode", "warmup": 0, "gain": "mean",
+                                 "gain_start": "zero", "prq_choice": "keeper"}
 """:class:`LearnParams` fields added after trials were stored (0.4's PRQ readings), with the value
 every trial made before them had: a stored spec without the field means that value
 (:func:`~keepaway_lite.lab.provenance.spec_differences`)."""
@@ -123,6 +128,16 @@ class LearnParams:
         default=PRQParams.gain,
         metadata={"help": "PRQ: W_j as the 'mean' of its returns (the kit's reading) or its 'last' return"},
     )
+    gain_start: str = field(
+        default="zero",
+        metadata={"help": "PRQ: every W starts at 0 ('zero', Table 2) or each past policy's at its gain in its "
+                          "source task ('source': the source team's greedy play, counted as one return)"},
+    )
+    prq_choice: str = field(
+        default="keeper",
+        metadata={"help": "PRQ: each 'keeper' chooses its policy (the kit's reading) or the 'team' makes one "
+                          "choice per episode with shared gains"},
+    )
     p_min: float = field(
         default=PRQParams.p_min,
         metadata={"help": "PRQ: floor on each choice's probability, in [0, 1/3] (not in the paper: 0)"},
@@ -141,6 +156,14 @@ class LearnParams:
                   warmup=self.warmup, gain=self.gain, tau_clock=self.tau_clock)
         check_choice("exploration", self.exploration, ("paper", "epsilon"))
         check_choice("psi_clock", self.psi_clock, PSI_CLOCKS)
+        check_choice("gain_start", self.gain_start, GAIN_STARTS)
+        check_choice("prq_choice", self.prq_choice, PRQ_CHOICES)
+        if self.prq_choice == "team" and self.tau_clock != "episode":
+            raise ValueError("prq_choice 'team' grows tau once per team episode: give tau_clock 'episode', "
+                             f"got {self.tau_clock!r}")
+        if self.prq_choice == "team" and self.gain_start != "zero":
+            raise ValueError("gain_start 'source' starts each keeper's own gains; with prq_choice 'team' give "
+                             f"gain_start 'zero', got {self.gain_start!r}")
         check_range("p_min", self.p_min, 0.0, P_MIN_MAX)  # checked before any trial runs
         check_range("greedy_step", self.greedy_step, 0.0, 1.0)
         check_range("epsilon", self.epsilon, 0.0, 1.0)

@@ -89,6 +89,93 @@ def play_greedy(env: Any, agents: Sequence[Any], task: str, seed: int, episodes:
     return play_episodes(env, greedy_team(agents), task, seed, episodes, "eval")
 
 
+SOURCE_GAIN_EPISODES = 100
+"""Episodes of the source team's greedy play that measure each keeper's source gain (:func:`source_gains`)."""
+
+
+class _ReturnMeter:
+    """A frozen policy as a keeper that adds up its return: the sum over its decisions of each
+    reward discounted by gamma per decision (as :class:`~keepaway_lite.reuse.LearningAgent`)."""
+
+    def __init__(self, policy: Any, gamma: float) -> None:
+        self.policy, self.gamma = policy, gamma
+        self.returns: list[float] = []
+        self._ret = self._discount = 0.0
+
+    def start(self, state: np.ndarray) -> int:
+        self._ret, self._discount = 0.0, 1.0
+        return int(self.policy(state))
+
+    def step(self, reward: float, state: np.ndarray) -> int:
+        self._ret += self._discount * float(reward)
+        self._discount *= self.gamma
+        return int(self.policy(state))
+
+    def end(self, reward: float, state: np.ndarray | None = None) -> None:
+        self._ret += self._discount * float(reward)
+        self.returns.append(self._ret)
+
+
+def source_gains(source: str | Path, seed: int, gamma: float = 1.0, field_size: float = 25.0,
+                 episodes: int = SOURCE_GAIN_EPISODES) -> list[float]:
+    """Each keeper's gain in the task the policies of folder ``source`` were learned on: keeper i's
+    mean return per episode (over its own decisions, as PRQ's W counts it) when the whole source team
+    plays its saved greedy policies for ``episodes`` episodes, on the ``"eval"`` stream of
+    (source task, ``seed``) (:func:`play_episodes`: the start states of that trial's greedy
+    checkpoints). A keeper that never decided scores 0. Index i - 1 holds keeper i's."""
+    from keepaway_lite.keepaway.config import KeepawayConfig
+    from keepaway_lite.keepaway.env import KeepawayEnv
+    from keepaway_lite.lab.protocol import reuse_folder_keepers
+    from keepaway_lite.policy_files import (
+        keeper_policy_path,
+        load_policy,
+        read_policy_metadata,
+    )
+
+    check_int("episodes", episodes, 1)
+    keepers = reuse_folder_keepers(source, 64)
+    task = read_policy_metadata(keeper_policy_path(source, 1)).get("task")
+    if task not in TASKS:
+        raise ValueError(f"source folder {source}: keeper 1's policy names task {task!r}, not one of {', '.join(TASKS)}")
+    cfg = KeepawayConfig.for_task(task, field_size)
+    if len(keepers) != cfg.n_keepers:
+        raise ValueError(f"source folder {source} holds {len(keepers)} keepers' policies; its task {task} "
+                         f"has {cfg.n_keepers}")
+    team = [_ReturnMeter(load_policy(keeper_policy_path(source, k), keeper=k), gamma) for k in keepers]
+    play_episodes(KeepawayEnv(cfg), team, task, seed, episodes, "eval")
+    return [float(np.mean(m.returns)) if m.returns else 0.0 for m in team]
+
+
+def library_origins(n_keepers: int, sources: Sequence[str | Path], kinds: Sequence[str] | None = None) -> list[list[int]]:
+    """For each keeper, the index in ``sources`` of each entry of the library :func:`load_libraries`
+    builds from the same arguments, in its order."""
+    from keepaway_lite.lab.protocol import reuse_folder_keepers
+
+    origins: list[list[int]] = [[] for _ in range(n_keepers)]
+    for s, src in enumerate(sources):
+        for keeper in reuse_folder_keepers(src, n_keepers):
+            origins[keeper - 1].extend([s] * (1 if kinds is None else len(kinds)))
+    return origins
+
+
+def team_choice(agents: Sequence[Any], origins: Sequence[Sequence[int]], n_sources: int, params: LearnParams,
+                rng: np.random.Generator, names: Sequence[str]) -> Any:
+    """The :class:`~keepaway_lite.reuse.TeamChoice` of ``prq_choice = "team"``: the team's past policy j
+    is source j's (one per source folder, in order); a keeper's own choice for it is its library
+    entry from that source (``origins``, :func:`library_origins`), 0 if it has none."""
+    from keepaway_lite.reuse import PRQAgent, TeamChoice
+
+    members, entries = [], []
+    for agent, orig in zip(agents, origins):
+        if isinstance(agent, PRQAgent):
+            if len(orig) != len(set(orig)):
+                raise ValueError("prq_choice 'team' needs one library entry per source (not candidate mappings)")
+            members.append(agent)
+            entries.append([orig.index(s) + 1 if s in orig else 0 for s in range(n_sources)])
+    return TeamChoice(members, entries, rng, tau0=params.tau0, tau_step=params.tau_step, p_min=params.p_min,
+                      warmup=params.warmup, gain=params.gain, names=names)
+
+
 def scratch_strategy(params: LearnParams) -> Any:
     """Exploration when learning from scratch.
 
@@ -125,13 +212,15 @@ def transferred_strategy(params: LearnParams, exploration: str) -> Any:
 def make_keepers(
     env: Any, params: LearnParams, libraries: Sequence[Sequence[Any]], rngs: Sequence[np.random.Generator],
     learners: Sequence[Any] | None = None, strategies: Sequence[Any | None] | None = None,
+    initial_gains: Sequence[Sequence[float]] | None = None,
 ) -> list[Any]:
     """One learning agent per keeper: PRQ-Learning over its library, or from scratch if it has none.
 
     ``learners`` (optional): keeper i learns with ``learners[i]`` (e.g. weights from value
     transfer) instead of a fresh reference learner; ``strategies`` (optional): a keeper
     with no library explores with ``strategies[i]`` when it is not None, else
-    :func:`scratch_strategy`.
+    :func:`scratch_strategy`; ``initial_gains`` (optional): keeper i's PRQ gains of its
+    library policies start at ``initial_gains[i]`` (:class:`~keepaway_lite.reuse.PRQAgent`).
     """
     from keepaway_lite.reuse import LearningAgent, PRQAgent
     from keepaway_lite.sarsa import SarsaLambda
@@ -148,7 +237,8 @@ def make_keepers(
             agents.append(PRQAgent(learner, lib, rng, psi=params.psi, v=params.v, tau0=params.tau0,
                                    tau_step=params.tau_step, step_seconds=step_seconds, p_min=params.p_min,
                                    warmup=params.warmup, gain=params.gain, tau_clock=params.tau_clock,
-                                   psi_episode=params.psi_clock == "episode"))
+                                   psi_episode=params.psi_clock == "episode",
+                                   initial_gains=None if initial_gains is None else initial_gains[i]))
         else:
             own = strategies[i] if strategies is not None and i < len(strategies) else None
             agents.append(LearningAgent(learner, own if own is not None else scratch_strategy(params), rng))
@@ -203,6 +293,10 @@ class LearnOutcome:
     """Simulator cycles of the checkpoint episodes (not counted in ``cycles``)."""
     value_sources: list[Path | None] | None = None
     """Value-transfer arms: per keeper, the policy file its initial weights came from (None: none)."""
+    team: Any = None
+    """``prq_choice = "team"``: the team's :class:`~keepaway_lite.reuse.TeamChoice` (None: each keeper chose)."""
+    source_gains: list[list[float]] | None = None
+    """``gain_start = "source"``: per source folder, each of its keepers' gain there (:func:`source_gains`)."""
 
 
 def learn(
@@ -238,6 +332,11 @@ def learn(
     environment of their own; they do not count as training time and change
     nothing in the training (same curve with or without them).
 
+    PRQ's readings (``params``): ``gain_start = "source"`` starts keeper i's W of each library
+    policy at keeper i's gain in that policy's source task (:func:`source_gains`, one greedy
+    play of each source team, counted as one return); ``prq_choice = "team"`` makes one choice per
+    episode for the whole team (:func:`team_choice`, its own stream spawned after the others).
+
     ``progress``, if given, is called with the simulated training hours done so
     far, at most about once per second of wall time (:data:`PROGRESS_SECONDS`)
     and once more at the end with the total. It must not touch the random streams.
@@ -257,6 +356,12 @@ def learn(
     env = KeepawayEnv(cfg, seed=int(env_ss.generate_state(1)[0]))
     rngs = [np.random.default_rng(s) for s in keeper_ss]
     vt_paths: list[Path | None] | None = None
+    gains_of_sources = initial = None
+    if params.gain_start == "source" and library_sources and arm != "value":
+        kinds = (transfer or TransferParams()).for_arm(arm).candidates if arm == "candidates" else None
+        gains_of_sources = [source_gains(src, seed, params.gamma, params.field_size) for src in library_sources]
+        initial = [[gains_of_sources[s][i] for s in orig]
+                   for i, orig in enumerate(library_origins(cfg.n_keepers, library_sources, kinds))]
     if arm in ("value", "combined", "candidates"):
         tp = (transfer or TransferParams()).for_arm(arm)
         lib_rng = np.random.default_rng(lib_ss)
@@ -272,10 +377,15 @@ def learn(
                                                          params.sarsa(), vp)
             strategies = [transferred_strategy(params, tp.exploration or "schedule")
                           if p is not None or vp.no_source == "copy" else None for p in vt_paths]
-        agents = make_keepers(env, params, libraries, rngs, learners, strategies)
+        agents = make_keepers(env, params, libraries, rngs, learners, strategies, initial)
     else:
         libraries = load_libraries(env.domain, cfg.n_keepers, library_sources, np.random.default_rng(lib_ss))
-        agents = make_keepers(env, params, libraries, rngs)
+        agents = make_keepers(env, params, libraries, rngs, initial_gains=initial)
+    team = None
+    if params.prq_choice == "team" and any(libraries):
+        (team_ss,) = root.spawn(1)  # a stream of its own, after the others: theirs are unchanged
+        team = team_choice(agents, library_origins(cfg.n_keepers, library_sources), len(library_sources), params,
+                           np.random.default_rng(team_ss), [Path(src).name for src in library_sources])
     limit = hours * 3600.0
     durations: list[float] = []
     total = 0.0
@@ -303,7 +413,11 @@ def learn(
     k = 0
     while total < limit:
         env.reset(seed=episode_seed(task, seed, k))
+        if team is not None:
+            team.before_episode()
         log = env.run_episode(agents)
+        if team is not None:
+            team.after_episode()
         k += 1
         durations.append(log.seconds)
         total += log.seconds
@@ -319,7 +433,7 @@ def learn(
         progress(total / 3600.0)
     checkpoints = Checkpoints.from_episodes(ck_hours, ck_durations) if checkpointing else None
     return LearnOutcome(Curve.from_durations(durations), env, agents, cycles, turnovers,
-                        checkpoints, ck_wall, ck_cycles, vt_paths)
+                        checkpoints, ck_wall, ck_cycles, vt_paths, team, gains_of_sources)
 
 
 def save_outcome(outcome: LearnOutcome, directory: Path, task: str, seed: int, overwrite: bool = False) -> None:
@@ -338,6 +452,11 @@ def save_outcome(outcome: LearnOutcome, directory: Path, task: str, seed: int, o
             np.savez_compressed(directory / f"prq_keeper{i + 1}.npz", chosen=h["chosen"].astype(np.int8),
                                 probabilities=h["probabilities"].astype(np.float32),
                                 w=h["w"].astype(np.float32), names=np.array(agent.names))
+    if outcome.team is not None:
+        h = outcome.team.history_arrays()
+        np.savez_compressed(directory / "prq_team.npz", chosen=h["chosen"].astype(np.int8),
+                            probabilities=h["probabilities"].astype(np.float32), w=h["w"].astype(np.float32),
+                            ret=h["ret"].astype(np.float32), names=np.array(outcome.team.names))
 
 
 def learn_trial(
@@ -360,6 +479,10 @@ def learn_trial(
                "reusing_keepers": reusers,
                "checkpoints": 0 if outcome.checkpoints is None else len(outcome.checkpoints),
                "checkpoint_wall_seconds": outcome.checkpoint_seconds, "checkpoint_cycles": outcome.checkpoint_cycles}
+    if outcome.source_gains is not None:  # gain_start "source": where each library policy's W started
+        summary["source_gains"] = {dep: g for dep, g in zip(spec.dependencies, outcome.source_gains)}
+    if outcome.team is not None:
+        summary["team_choices"] = dict(zip(outcome.team.names, map(int, outcome.team.counts)))
     if outcome.value_sources is not None:  # which trial's keeper each keeper's initial weights came from
         where = {Path(src).resolve(): dep for dep, src in zip(spec.dependencies, sources)}
         summary["value_transfer_sources"] = {

@@ -285,6 +285,7 @@ VARIANT_LABELS: dict[str, str] = {
     "psi-episode": "variant: psi decays per episode", "warmup": "variant: each choice played 5 times first",
     "gain-last": "variant: W = the last return", "tau-decision": "variant: tau + 0.05 per decision",
     "tau-start": "variant: tau starts at 1",
+    "gain-source": "variant: W starts at the source gain", "team-choice": "variant: one choice per team",
 }
 
 

@@ -97,8 +97,8 @@ KI_STRATEGY, KI_MODE, KI_ENTRY, KI_LIB_START, KI_LIB_COUNT, KI_CHOSEN, KI_STREAM
 KI_CODER, KI_WEIGHTS, KI_N_TILES, KI_N_ACTIVE, KI_N_ACTIONS = 7, 8, 9, 10, 11
 KI_H, KI_ACTION, KI_N_TRACES, KI_TRACE_CAP, KI_EPISODE, KI_ACTIVE, KI_CLOCK, KI_SCHEDULE = (
     12, 13, 14, 15, 16, 17, 18, 19)
-KI_WARMUP, KI_GAIN, KI_TAU_CLOCK = 20, 21, 22
-KI_COUNT = 23
+KI_WARMUP, KI_GAIN, KI_TAU_CLOCK, KI_FORCED = 20, 21, 22, 23
+KI_COUNT = 24
 # keepers_f columns
 KF_STEP, KF_GAMMA, KF_DECAY, KF_TRACE_MIN, KF_AGENT_GAMMA = 0, 1, 2, 3, 4
 KF_RETURN, KF_UNDISCOUNTED, KF_DISCOUNT, KF_P_GREEDY, KF_START, KF_SLOPE = 5, 6, 7, 8, 9, 10
@@ -553,6 +553,11 @@ def begin_episode(i: int, keepers_i: np.ndarray, keepers_f: np.ndarray, prq: np.
             j = least
             for c in range(n):
                 prq[i, P_PROBS, c] = 1.0 if c == least else 0.0
+        forced = keepers_i[i, KI_FORCED]
+        if forced >= 0:  # the team's choice (PRQAgent.forced), for certain
+            j = forced
+            for c in range(n):
+                prq[i, P_PROBS, c] = 1.0 if c == forced else 0.0
         keepers_i[i, KI_CHOSEN] = j
         if j == 0:
             keepers_i[i, KI_MODE] = GREEDY
