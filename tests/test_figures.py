@@ -310,14 +310,16 @@ def test_draw_variant_metrics():
     run_results.draw_variant_metrics(ax, same, "4v3")
     assert [t.get_text() for t in ax.get_xticklabels()] == [
         "paper\nscratch 9.00", "psi-cycle\nscratch 9.00", "p-min\nscratch 9.00", "tau-slow\nscratch 9.00"]
-    # the whole study (eleven runs): names alone, slanted, and no two labels overlap
+    assert len(ax.texts) == 4  # a few runs: each point's mean written beside it
+    # the whole study (thirteen runs): names alone, slanted, no two labels overlap, no numbers by the points
     names = ["paper", "psi-cycle", "p-min", "tau-slow", "source-60h", "epsilon", "psi-episode", "warmup",
-             "gain-last", "tau-decision", "tau-start"]
+             "gain-last", "tau-decision", "tau-start", "gain-source", "team-choice"]
     fig, ax = plt.subplots(figsize=(5, 4))
     many = {name: {**run((7.0, 6.0, 8.0)), "provenance": {"kit_version": "0.4.0"}} for name in names}
     run_results.draw_variant_metrics(ax, many, "4v3")
     ticks = ax.get_xticklabels()
     assert [t.get_text() for t in ticks] == names
+    assert not ax.texts
     fig.canvas.draw()
     # slanted labels are parallel strips: apart when the ticks' spacing across the slant exceeds a line
     import math

@@ -18,6 +18,7 @@ from keepaway_lite.reuse import (
     PolicyLibrary,
     PRQAgent,
     PRQParams,
+    TeamChoice,
     build_library,
     plpr_should_add,
     psi_at,
@@ -362,6 +363,47 @@ def test_psi_per_episode_and_a_cycle_clock_are_refused_together():
     with pytest.raises(ValueError, match="two clocks"):
         PRQAgent(QLearner(DOMAIN, 0.9), [const_policy(0)], np.random.default_rng(0), psi_episode=True,
                  step_seconds=0.1)
+
+
+def test_a_forced_choice_is_played_and_a_team_choice_hands_each_member_its_own():
+    """PRQAgent.forced overrides the softmax for an episode (the draw is still made); TeamChoice draws
+    once per episode and maps its past policy j to each member's own entry (0: it lacks it)."""
+    agent, _ = run_prq(7, episodes=0)
+    task = RingTask(horizon=10)
+    for forced in (2, 1, 2, 0):
+        agent.forced = forced
+        run_episode(task, agent, np.random.default_rng(1))
+        assert agent.history[-1].chosen == forced and agent.history[-1].probabilities.max() == 1.0
+    agent.forced = 3
+    with pytest.raises(ValueError, match=r"forced must be in \[0, 2\], got 3"):
+        agent.start(0)
+    members = [run_prq(8, episodes=0)[0], run_prq(9, episodes=0)[0]]
+    entries = [[1, 2], [0, 1]]  # member 2 lacks the team's first past policy
+    team = TeamChoice(members, entries, np.random.default_rng(3), tau_step=0.5, p_min=0.2, names=["a", "b"])
+    seen = set()
+    for _ in range(40):
+        j = team.before_episode()
+        own = [0 if j == 0 else row[j - 1] for row in entries]
+        assert [m.forced for m in members] == own
+        for m in members:
+            run_episode(task, m, np.random.default_rng(5))
+        r = team.after_episode()
+        played = [m.history[-1].ret for m, e in zip(members, own) if j == 0 or e > 0]
+        assert r == pytest.approx(np.mean(played))
+        seen.add(j)
+    assert seen == {0, 1, 2} and team.tau == pytest.approx(20.0) and team.names == ["new", "a", "b"]
+    assert team.counts.sum() == 40
+
+
+@pytest.mark.parametrize("entries, msg", [
+    ([[1, 2]], r"entries must have one row per member \(2\), got 1"),
+    ([[1, 2], [1]], r"entries\[1\] must name a choice for each of the team's 2 past policies, got 1"),
+    ([[1, 3], [0, 1]], r"entries\[0\]\[1\] must be in \[0, 2\], got 3"),
+])
+def test_bad_team_choices_are_refused(entries, msg):
+    members = [run_prq(8, episodes=0)[0], run_prq(9, episodes=0)[0]]
+    with pytest.raises(ValueError, match=msg):
+        TeamChoice(members, entries, np.random.default_rng(0))
 
 
 def test_prq_no_overflow_with_huge_tau():

@@ -299,7 +299,8 @@ SHORT_TICKS_FROM = 3
 """With more runs than this, :func:`draw_variant_metrics` labels each by its short name (``"p-min"``)."""
 CROWDED_TICKS_FROM = 6
 """With more runs than this, :func:`draw_variant_metrics` labels each by its name alone, slanted (its
-scratch arm's mean is the band's line): two lines a tick would run into the next."""
+scratch arm's mean is the band's line): two lines a tick would run into the next; and it writes no
+number beside a point (each would run into its neighbour's: the runs' table gives them)."""
 
 
 def draw_variant_metrics(
@@ -317,6 +318,7 @@ def draw_variant_metrics(
     names = list(runs)
     if not names:
         raise ValueError("runs must hold at least one metrics.json, got none")
+    crowded = len(names) > CROWDED_TICKS_FROM
     labelled = False
     for k, name in enumerate(names):
         sc = runs[name]["arms"].get(f"{task}/scratch", {}).get(metric)
@@ -333,11 +335,11 @@ def draw_variant_metrics(
                           ms=7, capsize=5, color="tab:orange" if name == "paper" else "tab:red",
                           label=("reuse arm: mean and 95% CI" if k == 0 else None))
         bar.lines[0].set_gid("variant")
-        ax.annotate(f"{m['mean']:.2f}", (k, m["mean"]), xytext=(8, 0), textcoords="offset points", va="center",
-                    fontsize=9)
+        if not crowded:
+            ax.annotate(f"{m['mean']:.2f}", (k, m["mean"]), xytext=(8, 0), textcoords="offset points",
+                        va="center", fontsize=9)
     versions = {run_version(runs[n]) for n in names}
     short = len(names) > SHORT_TICKS_FROM
-    crowded = len(names) > CROWDED_TICKS_FROM
 
     def tick(name: str) -> str:
         if crowded:

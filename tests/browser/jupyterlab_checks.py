@@ -1,4 +1,6 @@
-"""Every notebook in a real JupyterLab, in Debian's Chromium: Run All, no error, widgets that answer.
+"""What the real-browser notebook tests check, shared by their two modules (test_jupyterlab_first
+and test_jupyterlab_second, each half of the notebooks, so pytest-xdist's ``--dist loadscope``
+runs the halves on two workers, each with its own JupyterLab).
 
 For each notebook in notebooks/ (a glob, so new ones are picked up): open it,
 Run > Run All Cells at smoke size (KEEPAWAY_FAST=1), wait for an idle kernel,
@@ -12,7 +14,7 @@ then require
   after the move, if it has one); a widget with a Run button and no slider
   changes its output when Run is pressed.
 
-The last test checks that the tracked notebooks are byte-identical afterwards.
+Each module ends by checking that the tracked notebooks are byte-identical afterwards.
 """
 from __future__ import annotations
 
@@ -20,7 +22,6 @@ import hashlib
 from pathlib import Path
 
 import lab_harness
-import pytest
 from lab_harness import NOTEBOOK_DIR
 
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
@@ -28,20 +29,17 @@ NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
 RUN_ALL_TIMEOUT = 240.0
 
 
-def _digests() -> dict[str, str]:
+def half(k: int) -> list[Path]:
+    """The first (k = 0) or the second (k = 1) half of the notebooks, in order."""
+    cut = (len(NOTEBOOKS) + 1) // 2
+    return NOTEBOOKS[:cut] if k == 0 else NOTEBOOKS[cut:]
+
+
+def digests() -> dict[str, str]:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(NOTEBOOK_DIR.glob("*.ipynb"))}
 
 
-#: Taken at collection, before any notebook is opened.
-BEFORE = _digests()
-CHECKPOINTS_BEFORE = (NOTEBOOK_DIR / ".ipynb_checkpoints").exists()
-
-
-def test_there_are_notebooks() -> None:
-    assert len(NOTEBOOKS) >= 7, f"expected the course's notebooks in {NOTEBOOK_DIR.name}/, found {len(NOTEBOOKS)}"
-
-
-def _problems(path: Path, cells: list[dict], interactions: list[lab_harness.Interaction]) -> list[str]:
+def notebook_problems(path: Path, cells: list[dict], interactions: list[lab_harness.Interaction]) -> list[str]:
     source = lab_harness.notebook_cells(path)
     problems: list[str] = []
     if len(cells) != len(source):
@@ -64,8 +62,8 @@ def _problems(path: Path, cells: list[dict], interactions: list[lab_harness.Inte
     return problems
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
-def test_notebook_runs_and_its_widgets_answer(path: Path, lab: lab_harness.LabServer, browser, stopwatch) -> None:
+def run_notebook(path: Path, lab: lab_harness.LabServer, browser) -> None:
+    """Open ``path`` in ``lab``, Run All, exercise its widgets; AssertionError listing every problem."""
     page = browser.new_page(viewport={"width": 1400, "height": 2200})
     try:
         lab_harness.open_notebook(page, lab, path.name)
@@ -74,16 +72,16 @@ def test_notebook_runs_and_its_widgets_answer(path: Path, lab: lab_harness.LabSe
         lab_harness.wait_kernel_idle(page, lab, path.name, RUN_ALL_TIMEOUT)
         cells = lab_harness.cell_outcomes(page)
         interactions = lab_harness.exercise_widgets(page, lab, path.name)
-        problems = _problems(path, cells, interactions)
-        assert not problems, f"{path.name} in JupyterLab:\n  " + "\n  ".join(problems)
+        found = notebook_problems(path, cells, interactions)
+        assert not found, f"{path.name} in JupyterLab:\n  " + "\n  ".join(found)
     finally:
         page.close()
         lab.shutdown_sessions()
 
 
-def test_tracked_notebooks_untouched() -> None:
-    after = _digests()
-    changed = sorted(n for n in BEFORE.keys() | after.keys() if BEFORE.get(n) != after.get(n))
+def assert_untouched(before: dict[str, str], checkpoints_before: bool) -> None:
+    after = digests()
+    changed = sorted(n for n in before.keys() | after.keys() if before.get(n) != after.get(n))
     assert not changed, f"the browser tests changed (or added) notebooks: {changed}"
-    appeared = (NOTEBOOK_DIR / ".ipynb_checkpoints").exists() and not CHECKPOINTS_BEFORE
+    appeared = (NOTEBOOK_DIR / ".ipynb_checkpoints").exists() and not checkpoints_before
     assert not appeared, "a checkpoint folder appeared in notebooks/"
