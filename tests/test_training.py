@@ -362,3 +362,9 @@ def test_the_readings_options_are_refused_with_a_sentence():
         LearnParams(prq_choice="team", tau_clock="decision")
     with pytest.raises(ValueError, match="with prq_choice 'team' give gain_start 'zero'"):
         LearnParams(prq_choice="team", gain_start="source")
+
+
+def test_a_team_choice_over_candidate_mappings_is_refused_with_a_sentence(source_3v2):
+    with pytest.raises(ValueError, match="candidate mappings give several: use prq_choice 'keeper' with them"):
+        training.learn("4v3", HOURS, 0, LearnParams(prq_choice="team"), library_sources=[source_3v2],
+                       arm="candidates")

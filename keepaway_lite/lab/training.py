@@ -169,7 +169,8 @@ def team_choice(agents: Sequence[Any], origins: Sequence[Sequence[int]], n_sourc
     for agent, orig in zip(agents, origins):
         if isinstance(agent, PRQAgent):
             if len(orig) != len(set(orig)):
-                raise ValueError("prq_choice 'team' needs one library entry per source (not candidate mappings)")
+                raise ValueError("prq_choice 'team' needs at most one library entry per source folder for each "
+                                 "keeper, and candidate mappings give several: use prq_choice 'keeper' with them")
             members.append(agent)
             entries.append([orig.index(s) + 1 if s in orig else 0 for s in range(n_sources)])
     return TeamChoice(members, entries, rng, tau0=params.tau0, tau_step=params.tau_step, p_min=params.p_min,
@@ -356,16 +357,15 @@ def learn(
     env = KeepawayEnv(cfg, seed=int(env_ss.generate_state(1)[0]))
     rngs = [np.random.default_rng(s) for s in keeper_ss]
     vt_paths: list[Path | None] | None = None
+    kinds = (transfer or TransferParams()).for_arm(arm).candidates if arm == "candidates" else None
     gains_of_sources = initial = None
     if params.gain_start == "source" and library_sources and arm != "value":
-        kinds = (transfer or TransferParams()).for_arm(arm).candidates if arm == "candidates" else None
         gains_of_sources = [source_gains(src, seed, params.gamma, params.field_size) for src in library_sources]
         initial = [[gains_of_sources[s][i] for s in orig]
                    for i, orig in enumerate(library_origins(cfg.n_keepers, library_sources, kinds))]
     if arm in ("value", "combined", "candidates"):
         tp = (transfer or TransferParams()).for_arm(arm)
         lib_rng = np.random.default_rng(lib_ss)
-        kinds = tp.candidates if arm == "candidates" else None
         libraries = load_libraries(env.domain, cfg.n_keepers, library_sources, lib_rng, kinds) \
             if arm != "value" else []
         learners = strategies = None
@@ -384,7 +384,7 @@ def learn(
     team = None
     if params.prq_choice == "team" and any(libraries):
         (team_ss,) = root.spawn(1)  # a stream of its own, after the others: theirs are unchanged
-        team = team_choice(agents, library_origins(cfg.n_keepers, library_sources), len(library_sources), params,
+        team = team_choice(agents, library_origins(cfg.n_keepers, library_sources, kinds), len(library_sources), params,
                            np.random.default_rng(team_ss), [Path(src).name for src in library_sources])
     limit = hours * 3600.0
     durations: list[float] = []
