@@ -192,3 +192,13 @@ def test_bench_with_learning_keepers_reports_speed_and_memory():
     r = bench("3v2", cycles=500, seed=1, learning=True)
     assert r["policy"] == "sarsa-learning" and r["cycles"] >= 500 and r["episodes"] >= 1
     assert r["cycles_per_second"] > 0 and (r["peak_rss_mb"] is None or r["peak_rss_mb"] > 1)
+
+
+def test_bench_suite_takes_its_ratios_over_the_median_yardstick():
+    from keepaway_lite.lab.bench import suite, suite_table
+
+    r = suite(cycles=300, python_cycles=50, tasks=("3v2", "4v3"))
+    assert len(r["plain_runs"]) == 3 and r["plain_pymunk_steps_per_second"] == sorted(r["plain_runs"])[1]
+    for row in r["rows"]:
+        assert row["ratio_numba_to_plain"] == row["numba"]["cycles_per_second"] / r["plain_pymunk_steps_per_second"]
+    assert "the median of 3 runs in this one" in suite_table(r)

@@ -85,28 +85,37 @@ def learning_speed(task: str = "3v2", engine: str = "numba", cycles: int = 20000
 
 def suite(cycles: int = 20000, python_cycles: int = 2000, tasks: tuple[str, ...] = ("3v2", "4v3", "5v4"),
           seed: int = 0, cold: bool = False) -> dict[str, Any]:
-    """The plain loop, then each task's learning speed in both engines, in one run; with ``cold``
-    the compiled kernels start from an empty cache (the compile time is the first episode's)."""
+    """Each task's learning speed in both engines and the plain loop, in one run; with ``cold``
+    the compiled kernels start from an empty cache (the compile time is the first episode's).
+
+    The yardstick is noisy on a shared machine (one 20,000-step run of it read 70,000 to 98,000
+    steps/s on the same idle machine), so it runs beside each task's compiled run and once more
+    at the end, and the ratios are over the median of those runs (their spread is reported)."""
     if cold:
         os.environ["KEEPAWAY_NUMBA_CACHE"] = tempfile.mkdtemp(prefix="keepaway-numba-")
     rows = []
+    plains = []
     for task in tasks:
         nb = learning_speed(task, "numba", cycles, seed)
+        plains.append(plain_pymunk_loop(cycles))  # right after the compiled run, on a warm machine
         py = learning_speed(task, "python", python_cycles, seed)
         rows.append({"task": task, "numba": nb, "python": py})
-    plain = plain_pymunk_loop(cycles)  # last, beside the learning runs, on a warm machine
+    plains.append(plain_pymunk_loop(cycles))
+    plain = float(np.median(plains))
     for r in rows:
         r["ratio_numba_to_plain"] = r["numba"]["cycles_per_second"] / plain
         r["ratio_python_to_plain"] = r["python"]["cycles_per_second"] / plain
         r["speedup"] = r["numba"]["cycles_per_second"] / r["python"]["cycles_per_second"]
         r["target_ratio"] = TARGET_RATIOS.get(r["task"])
-    return {"plain_pymunk_steps_per_second": plain, "rows": rows, "cold_cache": cold}
+    return {"plain_pymunk_steps_per_second": plain, "plain_runs": plains, "rows": rows, "cold_cache": cold}
 
 
 def suite_table(result: dict[str, Any]) -> str:
     """The suite as a Markdown table."""
     plain = result["plain_pymunk_steps_per_second"]
-    lines = [f"plain pymunk loop (10 bodies, velocities set from Python, Space.step): {plain:,.0f} steps/s", "",
+    runs = result.get("plain_runs") or [plain]
+    lines = [f"plain pymunk loop (10 bodies, velocities set from Python, Space.step): {plain:,.0f} steps/s, the "
+             f"median of {len(runs)} runs in this one ({min(runs):,.0f} to {max(runs):,.0f})", "",
              "| task | numba cycles/s | python cycles/s | numba / plain | target | numba / python |"
              " first episode, numba (s) |",
              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
