@@ -76,3 +76,17 @@ def test_policy_agent_plays_any_policy_and_ignores_rewards():
     env = KeepawayEnv(seed=0)
     log = env.run_episode([agent] * 3)
     assert sum(log.decisions) >= 1 and set(seen) == {13}
+
+
+def test_a_calibration_file_records_the_code_that_made_it(tmp_path):
+    import json
+
+    from keepaway_lite.lab.calibration import calibrate, read_json
+
+    out = tmp_path / "calibration.json"
+    rows = calibrate(episodes=3, seed=2, out=out, tasks=(("3v2", 25.0),), policies=("random",))
+    meta = json.loads(out.read_text())["meta"]
+    assert meta["episodes"] == 3 and meta["seed"] == 2
+    prov = meta["provenance"]
+    assert {"kit_version", "git_commit", "git_clean", "numpy", "pymunk"} <= prov.keys()
+    assert read_json(out) == rows

@@ -127,13 +127,17 @@ def calibrate(episodes: int = 1000, seed: int = 0, out: str | Path | None = None
 
 
 def write_json(rows: Sequence[BaselineResult], path: str | Path, **meta: object) -> None:
-    """Write the rows with the published figures and the machine to a JSON file."""
+    """Write the rows with the published figures, the machine and the code that made them (the
+    kit's version, code fingerprint and git commit: :func:`~keepaway_lite.lab.provenance.environment`)
+    to a JSON file."""
+    from keepaway_lite.lab.provenance import environment
+
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     doc = {
         "description": "Mean Keepaway episode durations (s) of benchmark policies, keepaway_lite",
         "meta": {**meta, "python": platform.python_version(), "machine": platform.machine(),
-                 "cpu": _cpu_model(), "cpu_count": os.cpu_count()},
+                 "cpu": _cpu_model(), "cpu_count": os.cpu_count(), "provenance": environment()},
         "published": [{"task": t, "field": f, "policy": pol, "mean_s": v}
                       for (t, f, pol), v in PUBLISHED.items()],
         "results": [{**asdict(r), "cycles_per_second": r.cycles_per_second} for r in rows],
