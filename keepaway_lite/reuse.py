@@ -641,6 +641,11 @@ class TeamChoice:
         self.tau += self.params.tau_step
         return ret
 
+    def release(self) -> None:
+        """Hand the choice back to the members (``forced = None``): their next episodes choose by their own W."""
+        for agent in self.members:
+            agent.forced = None
+
     def history_arrays(self) -> dict[str, np.ndarray]:
         """As :meth:`PRQAgent.history_arrays`, for the team's choices."""
         return PRQAgent.history_arrays(self)  # type: ignore[arg-type]

@@ -175,4 +175,5 @@ def test_the_third_rounds_readings_learn_the_same_in_both_ways(reading, monkeypa
             np.testing.assert_array_equal(one.team.history_arrays()["chosen"], other.team.history_arrays()["chosen"])
             np.testing.assert_array_equal(one.team.w, other.team.w)
     assert (runs[0][1].team is not None) == (key == "prq_choice")
+    assert all(getattr(a, "forced", None) is None for a in runs[0][1].agents)  # released after training
     assert (runs[0][1].source_gains is not None) == (key == "gain_start")

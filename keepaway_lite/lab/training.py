@@ -431,6 +431,8 @@ def learn(
             last_report = time.monotonic()
     if progress is not None:
         progress(total / 3600.0)
+    if team is not None:  # the keepers choose for themselves again (their history keeps the team's choices)
+        team.release()
     checkpoints = Checkpoints.from_episodes(ck_hours, ck_durations) if checkpointing else None
     return LearnOutcome(Curve.from_durations(durations), env, agents, cycles, turnovers,
                         checkpoints, ck_wall, ck_cycles, vt_paths, team, gains_of_sources)
