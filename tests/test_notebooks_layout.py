@@ -123,3 +123,35 @@ def test_exercises_have_a_solution_and_a_check(path, request):
         assert chk["cell_type"] == "code" and ("check_function(" in _src(chk) or "check_value(" in _src(chk))
         # a checked output would differ between the exercise and the solutions version
         assert "# NBVAL_CHECK_OUTPUT" not in _src(chk)
+
+
+def test_a_notebook_kernel_that_does_not_start_is_started_once_more():
+    """The repository's conftest.py retries nbval's kernel start once (two xdist workers can race
+    for a kernel's ports); a second failure is raised, not hidden."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "conftest.py"
+    spec = importlib.util.spec_from_file_location("repo_conftest", path)
+    conftest = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(conftest)
+    calls = []
+
+    def flaky(*args, **kwargs):
+        calls.append(kwargs)
+        if len(calls) == 1:
+            raise RuntimeError("Kernel didn't respond in 60 seconds")
+        return "kernel"
+
+    assert conftest.retrying(flaky)(kernel_name="k") == "kernel" and calls == [{"kernel_name": "k"}] * 2
+
+    def dead(*args, **kwargs):
+        calls.append(1)
+        raise RuntimeError("Kernel didn't respond in 60 seconds")
+
+    calls.clear()
+    with pytest.raises(RuntimeError, match="didn't respond"):
+        conftest.retrying(dead)()
+    assert len(calls) == conftest.KERNEL_START_TRIES
+    from nbval import kernel
+
+    assert getattr(kernel.start_new_kernel, "retried", False)  # this run's nbval is the retrying one
