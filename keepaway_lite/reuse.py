@@ -82,6 +82,47 @@ def running_mean(mean: float, count: int, value: float) -> float:
     return (mean * count + value) / (count + 1)
 
 
+def choose(w: np.ndarray, counts: np.ndarray, tau: float, p_min: float, warmup: int,
+           u: float) -> tuple[int, np.ndarray]:
+    """PRQ's choice (Table 2) from a uniform ``u``: ``(j, P)`` with P = :func:`selection_probabilities`
+    and j drawn from it (:func:`draw_choice`); while some choice has been played fewer than
+    ``warmup`` times, the least played one (the first of them) for certain, P one-hot."""
+    probs = selection_probabilities(w, tau, p_min)
+    chosen = draw_choice(probs, u)
+    least = int(np.argmin(counts))
+    if counts[least] < warmup:
+        chosen = least
+        probs = one_hot(len(w), least)
+    return chosen, probs
+
+
+def one_hot(n: int, j: int) -> np.ndarray:
+    """P(Pi_j) = 1 among n choices: a choice made for certain."""
+    p = np.zeros(n)
+    p[j] = 1.0
+    return p
+
+
+def update_gain(w: np.ndarray, counts: np.ndarray, j: int, ret: float, gain: str) -> None:
+    """"Recompute W_j using R" (Table 2) in place: the running mean of j's returns (``gain``
+    ``"mean"``) or the latest one (``"last"``); U_j += 1."""
+    w[j] = ret if gain == "last" else running_mean(w[j], int(counts[j]), ret)
+    counts[j] += 1
+
+
+def choice_history_arrays(history: Sequence[PRQEpisode], n: int) -> dict[str, np.ndarray]:
+    """A PRQ history as arrays: ``chosen`` (K,), ``probabilities`` (K, n), ``tau`` (K,), ``ret`` (K,),
+    ``w`` (K, n), for n choices."""
+    k = len(history)
+    return {
+        "chosen": np.array([e.chosen for e in history], dtype=int),
+        "probabilities": np.array([e.probabilities for e in history]).reshape(k, n),
+        "tau": np.array([e.tau for e in history]),
+        "ret": np.array([e.ret for e in history]),
+        "w": np.array([e.w for e in history]).reshape(k, n),
+    }
+
+
 def plpr_should_add(w_past: Sequence[float], w_new: float, delta: float) -> bool:
     """PLPR: add the new policy when no PAST policy is delta-similar, max_j W_j < delta * W_new.
 
@@ -507,19 +548,11 @@ class PRQAgent:
 
     def start(self, state: State) -> int:
         p = self.params
-        self._probs = selection_probabilities(self.w, self.tau, p.p_min)
         self._tau_choice = self.tau
-        self._chosen = draw_choice(self._probs, self.rng.random())
-        least = int(np.argmin(self.counts))
-        if self.counts[least] < p.warmup:  # warm-up: the least played choice, for certain
-            self._chosen = least
-            self._probs = np.zeros(len(self.w))
-            self._probs[least] = 1.0
+        self._chosen, self._probs = choose(self.w, self.counts, self.tau, p.p_min, p.warmup, self.rng.random())
         if self.forced is not None:  # the team's choice, for certain
-            check_int("forced", self.forced, 0, len(self.w) - 1)
-            self._chosen = int(self.forced)
-            self._probs = np.zeros(len(self.w))
-            self._probs[self._chosen] = 1.0
+            self._chosen = check_int("forced", self.forced, 0, len(self.w) - 1)
+            self._probs = one_hot(len(self.w), self._chosen)
         self.agent.strategy = self._greedy if self._chosen == 0 else self._reuse[self._chosen - 1]
         self.agent.episode_h = len(self.history) + 1 if p.psi_episode else None
         action = self.agent.start(state)
@@ -540,23 +573,14 @@ class PRQAgent:
         self.agent.end(reward, state)
         j = self._chosen
         ret = self.agent.last_return
-        self.w[j] = ret if self.params.gain == "last" else running_mean(self.w[j], int(self.counts[j]), ret)
-        self.counts[j] += 1
+        update_gain(self.w, self.counts, j, ret, self.params.gain)
         self.history.append(PRQEpisode(j, self._probs.copy(), self._tau_choice, ret, self.w.copy()))
         self._tick("episode")
 
     # -- history as arrays, for plots ------------------------------------------
     def history_arrays(self) -> dict[str, np.ndarray]:
         """``chosen`` (K,), ``probabilities`` (K, n+1), ``tau`` (K,), ``ret`` (K,), ``w`` (K, n+1)."""
-        h = self.history
-        n = len(self.w)
-        return {
-            "chosen": np.array([e.chosen for e in h], dtype=int),
-            "probabilities": np.array([e.probabilities for e in h]).reshape(len(h), n),
-            "tau": np.array([e.tau for e in h]),
-            "ret": np.array([e.ret for e in h]),
-            "w": np.array([e.w for e in h]).reshape(len(h), n),
-        }
+        return choice_history_arrays(self.history, len(self.w))
 
     @property
     def returns(self) -> np.ndarray:
@@ -614,14 +638,8 @@ class TeamChoice:
     def before_episode(self) -> int:
         """Draw the episode's choice j and hand each member its own; returns j."""
         p = self.params
-        self._probs = selection_probabilities(self.w, self.tau, p.p_min)
         self._tau_choice = self.tau
-        self._chosen = draw_choice(self._probs, self.rng.random())
-        least = int(np.argmin(self.counts))
-        if self.counts[least] < p.warmup:
-            self._chosen = least
-            self._probs = np.zeros(len(self.w))
-            self._probs[least] = 1.0
+        self._chosen, self._probs = choose(self.w, self.counts, self.tau, p.p_min, p.warmup, self.rng.random())
         j = self._chosen
         for agent, row in zip(self.members, self.entries):
             agent.forced = 0 if j == 0 else row[j - 1]
@@ -635,8 +653,7 @@ class TeamChoice:
                 if len(a.history) > n0 and (j == 0 or row[j - 1] > 0)]
         ret = float(np.mean(rets)) if rets else math.nan
         if rets:
-            self.w[j] = ret if self.params.gain == "last" else running_mean(self.w[j], int(self.counts[j]), ret)
-            self.counts[j] += 1
+            update_gain(self.w, self.counts, j, ret, self.params.gain)
         self.history.append(PRQEpisode(j, self._probs.copy(), self._tau_choice, ret, self.w.copy()))
         self.tau += self.params.tau_step
         return ret
@@ -648,7 +665,7 @@ class TeamChoice:
 
     def history_arrays(self) -> dict[str, np.ndarray]:
         """As :meth:`PRQAgent.history_arrays`, for the team's choices."""
-        return PRQAgent.history_arrays(self)  # type: ignore[arg-type]
+        return choice_history_arrays(self.history, len(self.w))
 
 
 # ---------------------------------------------------------------------------
