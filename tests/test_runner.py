@@ -363,7 +363,8 @@ class Recording(PG.Progress):
 
 
 def test_progress_moves_during_an_inline_trial(tmp_path, monkeypatch):
-    monkeypatch.setattr(training, "PROGRESS_SECONDS", 0.0)  # report after every episode
+    monkeypatch.setattr(training, "PROGRESS_SECONDS", 0.0)  # report after every run of episodes
+    monkeypatch.setattr(training, "RUN_EPISODES", 1)  # runs of one episode
     monkeypatch.setattr(R, "Progress", Recording)
     Recording.calls = []
     R.run_trials([S32], tmp_path, EX._InlineExecutor(), progress=True)

@@ -16,12 +16,32 @@ def test_progress_reports_hours_throttled_and_at_the_end(monkeypatch):
     # a short run is far under one second between reports: only the final call
     assert calls == [pytest.approx(out.curve.hours)]
     np.testing.assert_array_equal(out.curve.duration_s, base.curve.duration_s)  # no stream touched
-    monkeypatch.setattr(training, "PROGRESS_SECONDS", 0.0)  # no throttle: once per episode, then the end
+    monkeypatch.setattr(training, "PROGRESS_SECONDS", 0.0)  # no throttle: once per run of episodes, then the end
+    calls.clear()
+    out = training.learn("3v2", HOURS, 0, LearnParams(), progress=calls.append)
+    done = np.cumsum(out.curve.duration_s) / 3600.0
+    assert 1 < len(calls) <= len(out.curve) // 2  # runs of several episodes
+    assert np.all(np.diff(calls) >= 0) and calls[-1] == pytest.approx(out.curve.hours)
+    assert all(np.isclose(done, c).any() for c in calls)  # each after a whole episode
+    monkeypatch.setattr(training, "RUN_EPISODES", 1)  # runs of one episode: a report after each
     calls.clear()
     out = training.learn("3v2", HOURS, 0, LearnParams(), progress=calls.append)
     assert len(calls) == len(out.curve) + 1
-    assert np.all(np.diff(calls) >= 0) and calls[-1] == pytest.approx(out.curve.hours)
     np.testing.assert_allclose(calls[:-1], np.cumsum(out.curve.duration_s) / 3600.0)
+
+
+@pytest.mark.parametrize("run", [1, 7])
+def test_runs_of_any_length_give_the_same_trial(run, monkeypatch):
+    """learn hands env.run_episodes RUN_EPISODES episodes at a time, cut short at each greedy
+    checkpoint and at the end: runs of 1 or 7 give the curve, the checkpoints and the weights of 32."""
+    base = training.learn("3v2", 0.1, 2, LearnParams(), eval_every_hours=0.03, eval_episodes=3)
+    monkeypatch.setattr(training, "RUN_EPISODES", run)
+    out = training.learn("3v2", 0.1, 2, LearnParams(), eval_every_hours=0.03, eval_episodes=3)
+    np.testing.assert_array_equal(out.curve.duration_s, base.curve.duration_s)
+    np.testing.assert_array_equal(out.checkpoints.hours, base.checkpoints.hours)
+    np.testing.assert_array_equal(out.checkpoints.mean_s, base.checkpoints.mean_s)
+    for a, b in zip(out.agents, base.agents):
+        np.testing.assert_array_equal(a.learner.weights, b.learner.weights)
 
 
 # ------------------------------------------------------------------ common random numbers
@@ -88,28 +108,34 @@ def test_common_random_numbers_cut_the_variance_of_paired_differences():
 
 
 def test_learn_resets_every_arm_from_the_same_episode_seeds(monkeypatch):
+    """Episode k of every arm is reset from episode_seed(task, seed, k) (the seeds of the episodes
+    each run of episodes played), so it starts from the same positions (a reset's only input)."""
     from keepaway_lite.keepaway.env import KeepawayEnv
 
-    seen: list[tuple[int, tuple]] = []
-    original = KeepawayEnv.reset
+    seen: list[int] = []
+    original = KeepawayEnv.run_episodes
 
-    def spy(self, seed=None, **kw):
-        frame = original(self, seed, **kw)
-        if seed is not None:
-            seen.append((seed, tuple(np.round(frame.keepers.ravel(), 9))))
-        return frame
+    def spy(self, agents, seeds, **kw):
+        logs = original(self, agents, seeds, **kw)
+        seen.extend(list(seeds)[:len(logs)])
+        return logs
 
-    monkeypatch.setattr(KeepawayEnv, "reset", spy)
+    monkeypatch.setattr(KeepawayEnv, "run_episodes", spy)
     runs = {}
     for arm in ("scratch", "reuse"):  # reuse with no library: all keepers learn, with the reuse arm's streams
         seen.clear()
         out = training.learn("4v3", HOURS, 3, LearnParams(), arm=arm)
-        runs[arm] = (list(seen[1:]), out.curve.duration_s)  # seen[0]: the constructor's reset
+        assert len(seen) == len(out.curve)
+        runs[arm] = (list(seen), out.curve.duration_s)
     (seeds_a, dur_a), (seeds_b, dur_b) = runs["scratch"], runs["reuse"]
     n = min(len(seeds_a), len(seeds_b))
     assert n >= 3
-    assert seeds_a[:n] == seeds_b[:n]  # same seed and same start positions for episode k
-    assert [s for s, _ in seeds_a[:n]] == [training.episode_seed("4v3", 3, k) for k in range(n)]
+    assert seeds_a[:n] == seeds_b[:n] == [training.episode_seed("4v3", 3, k) for k in range(n)]
+    from keepaway_lite.keepaway.config import KeepawayConfig
+
+    cfg = KeepawayConfig.for_task("4v3", 25)
+    env_a, env_b = KeepawayEnv(cfg, seed=1), KeepawayEnv(cfg, seed=2)
+    np.testing.assert_array_equal(env_a.reset(seed=seeds_a[2]).keepers, env_b.reset(seed=seeds_b[2]).keepers)
     assert not np.array_equal(dur_a[:n], dur_b[:n])  # the keepers' streams differ per arm
 
 

@@ -23,12 +23,14 @@ its state; the physics, the skills, the features and the team it drives each hav
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Protocol, Sequence
 
 import numpy as np
 
 from keepaway_lite._jit import kernels
+from keepaway_lite._validate import check_int
 from keepaway_lite.keepaway.config import KeepawayConfig
 from keepaway_lite.keepaway.kernels import layout as L
 from keepaway_lite.keepaway.physics import World
@@ -36,6 +38,9 @@ from keepaway_lite.mdp import Domain, uniform_index
 from keepaway_lite.state_variables import state_variable_names
 
 CYCLE_KERNELS = "keepaway_lite.keepaway.kernels.cycle"
+RUN_KERNELS = "keepaway_lite.keepaway.kernels.run"
+#: Room for this many steps' sources a keeper and an episode in a run's records at first (it grows).
+RUN_SOURCES = 16
 """The module of the cycle's kernels (:func:`keepaway_lite._jit.kernels` compiles it)."""
 
 # why kernels.cycle.play hands back (its PLAY_* constants), and what it is given without a team
@@ -524,6 +529,118 @@ class KeepawayEnv:
         self.total_cycles += int(S[L.S_PLAYED])
         self._finish()
         return self.last_log
+
+    def run_episodes(self, agents: Sequence[Any], seeds: Sequence[int], *, elapsed: float = 0.0,
+                     stop_at: float = math.inf) -> list[EpisodeLog]:
+        """Episodes reset from ``seeds``: for each seed in turn ``reset(seed=seed)``, then
+        :meth:`run_episode` ``(agents)``, until the seeds run out or, checked after each episode,
+        ``elapsed`` plus the seconds played (added one episode at a time) reaches ``stop_at``.
+        Returns their logs. The env and the agents end as that loop leaves them.
+
+        This is how a learning trial plays (:func:`keepaway_lite.lab.training.learn`). When the
+        compiled team plays ``agents``, the episodes run in one kernel call
+        (:func:`~keepaway_lite.keepaway.kernels.run.play_run`, which says why they are the same
+        episodes, to the last bit) and the agents' histories are written at the end; otherwise the
+        loop above runs as written.
+        """
+        seeds = [check_int("seed", s, 0) for s in seeds]
+        team = self.compiled_team(agents) if seeds else None
+        native = self.world.space_link.native()
+        if team is None or native is None:
+            logs: list[EpisodeLog] = []
+            total = elapsed
+            for seed in seeds:
+                self.reset(seed=seed)
+                logs.append(self.run_episode(agents))
+                total += logs[-1].seconds
+                if total >= stop_at:
+                    break
+            return logs
+        try:
+            return self._play_run(agents, team, native, seeds, elapsed, stop_at)
+        except BaseException:
+            self._team_agents = ()  # a run cut short: the team's state is not the agents' any more
+            raise
+
+    def _play_run(self, agents: Sequence[Any], team: Any, native: tuple[Any, ...], seeds: list[int],
+                  elapsed: float, stop_at: float) -> list[EpisodeLog]:
+        """:meth:`run_episodes` in :func:`~keepaway_lite.keepaway.kernels.run.play_run`."""
+        from keepaway_lite.keepaway.kernels import run as R
+        from keepaway_lite.keepaway.physics import NOISE_BLOCK
+
+        cfg = self.config
+        w = self.world
+        S = w.S
+        nk, n = cfg.n_keepers, cfg.n_keepers + cfg.n_takers
+        gens = [np.random.default_rng(seed) for seed in seeds]
+        raw = np.empty((len(seeds), 3 * n + 1 + NOISE_BLOCK))  # reset's angles and start positions, the noise
+        for e, gen in enumerate(gens):
+            gen.random(out=raw[e])
+        hl, hw = cfg.field_length / 2.0, cfg.field_width / 2.0
+        start = np.array([hl, hw, cfg.start_slot_jitter, cfg.centre_slot_jitter, -hl + cfg.ball_start_offset,
+                          -hw + cfg.ball_start_offset])
+        run = np.array([0, R.RUN_SETUP, len(seeds), 0], dtype=np.int64)
+        runf = np.array([elapsed, stop_at])
+        m = team._prq.shape[2]
+        ep_out = np.zeros((len(seeds), 2 + 2 * nk), dtype=np.int64)
+        rec_f, rec_i = np.zeros((len(seeds), nk, 3)), np.zeros((len(seeds), nk, 3), dtype=np.int64)
+        rec_p, rec_w = np.zeros((len(seeds), nk, m)), np.zeros((len(seeds), nk, m))
+        rec_src = np.zeros(RUN_SOURCES * nk * len(seeds), dtype=np.int64)
+        head = (w.P, S, self.E, self.dash_table, self.grid_x, self.grid_y, w.pos, w.vel, w.ang, self.ball_dist,
+                self.kickable, self.path, self.intercept_cycles, self.getopen_targets, self.takers_by_ball,
+                self.actions, w.cmd_kind, w.cmd_val, w.kick_acc, w.noise_buffer, w.xv, w.last_speed,
+                w.space_link.body_ids, self.deciders, self.first, self.rewards, self.states) + native
+        team_arrays = (team._reals, team._ints, team._layout, team._mark)
+        play_run = kernels(RUN_KERNELS, w.engine).play_run
+        self._agents = agents
+        self._episode_team = team
+        team.prepare()  # the keepers' buffers full (read ahead: rewound when the run is over)
+        decided = False
+        while True:
+            why = play_run(*head, *team_arrays, team._sources, raw, start, run, runf, ep_out, rec_f, rec_i,
+                           rec_p, rec_w, rec_src, decided)
+            decided = False
+            if why == R.RUN_OVER:
+                break
+            if why == PLAY_TEAM:
+                nd = int(S[L.S_N_DECIDERS])
+                team.decide(self.first, self.rewards, self.states, self.deciders[:nd], self.actions)
+                decided = True
+            elif why == PLAY_NOISE:
+                self.rng = w.rng = gens[int(run[R.RUN_EPISODE])]  # the next block of the episode's stream
+                w.ensure_noise()
+            elif why == R.RUN_FLUSH:
+                rec_src = np.concatenate([rec_src, np.zeros(rec_src.size + 64, dtype=np.int64)])
+            elif why < 0:  # an error of the episode's end: the episodes before it are kept
+                e = int(run[R.RUN_EPISODE])
+                self._close_run(team, gens, e, ep_out, rec_f, rec_i, rec_p, rec_w, rec_src)
+                cycle = int(S[L.S_CYCLE])
+                team._raise(int(why), "end", None, (cycle - self.E[:, L.E_LAST_DECISION]) / self._per_second)
+            else:  # pragma: no cover - the contact buffer holds every pair of bodies
+                raise RuntimeError("pymunk's contact buffer is full")
+        return self._close_run(team, gens, int(run[R.RUN_EPISODE]) + 1, ep_out, rec_f, rec_i, rec_p, rec_w, rec_src)
+
+    def _close_run(self, team: Any, gens: list[np.random.Generator], played: int, ep_out: np.ndarray,
+                   rec_f: np.ndarray, rec_i: np.ndarray, rec_p: np.ndarray, rec_w: np.ndarray,
+                   rec_src: np.ndarray) -> list[EpisodeLog]:
+        """The env and the team as the loop of :meth:`run_episodes` leaves them after ``played`` episodes
+        of a run; their logs."""
+        nk = self.config.n_keepers
+        team.end_run(played, ep_out, rec_f, rec_i, rec_p, rec_w, rec_src)
+        logs = []
+        for row in ep_out[:played].tolist():
+            c, how = row[0], row[1]
+            logs.append(EpisodeLog(0, c, c / self._per_second, "out" if how == L.ENDED_OUT else "turnover",
+                                   tuple(row[2:2 + nk]), 0))
+        if played:
+            self.rng = self.world.rng = gens[played - 1]
+            self.episode = 0
+            self.total_cycles = logs[-1].cycles
+            self._start_cycle = 0
+            self._done = True
+            self.kwy_lines = None
+            self.last_log = logs[-1]
+        return logs
 
     def _play_in_python(self, team: Any, max_cycles: int | None) -> EpisodeLog:
         """The loop of :meth:`run_episode` with pymunk called from Python (one kernel call for the moves,

@@ -219,6 +219,46 @@ class CompiledTeam:
     # -- writing back --------------------------------------------------------------------------
     def _write_back(self, i: int) -> None:
         """Keeper i's agent as it would be after ``end`` in Python."""
+        self._write_state(i)
+        k = self._keepers[i]
+        la = k.inner
+        la.history.append(EpisodeRecord(la._ret, la._undiscounted, la.h, tuple(la.sources)))
+        if k.prq:
+            a = k.agent
+            a.history.append(PRQEpisode(a._chosen, a._probs.copy(), a._tau_choice, la._ret, a.w.copy()))
+
+    def end_run(self, played: int, ep_out: np.ndarray, rec_f: np.ndarray, rec_i: np.ndarray, rec_p: np.ndarray,
+                rec_w: np.ndarray, rec_src: np.ndarray) -> None:
+        """A run of episodes (:func:`~keepaway_lite.keepaway.kernels.run.play_run`) is over after
+        ``played`` of them: the Generators rewound to where they would be, each keeper's episodes
+        appended to its agents' histories from the run's records, and every keeper that played
+        brought up to date, as :meth:`end` after each episode would have left them."""
+        self._rewind()
+        nk = self.n_keepers
+        started = ep_out[:played, 2 + nk:2 + 2 * nk].tolist()
+        ef, ei = rec_f[:played].tolist(), rec_i[:played].tolist()
+        used = max([ei[e][i][2] + ei[e][i][0] for e in range(played) for i in range(nk) if started[e][i]], default=0)
+        src = list(map(SOURCES.__getitem__, rec_src[:used].tolist()))
+        ever = [False] * nk
+        for e in range(played):
+            for i in range(nk):
+                if not started[e][i]:
+                    continue
+                k = self._keepers[i]
+                ret, undiscounted, tau_choice = ef[e][i]
+                h, chosen, at = ei[e][i]
+                k.inner.history.append(EpisodeRecord(ret, undiscounted, h, tuple(src[at:at + h])))
+                if k.prq:
+                    m = len(k.agent.w)
+                    k.agent.history.append(PRQEpisode(chosen, rec_p[e, i, :m].copy(), tau_choice, ret,
+                                                      rec_w[e, i, :m].copy()))
+                ever[i] = True
+        for i in range(nk):
+            if ever[i]:
+                self._write_state(i)
+
+    def _write_state(self, i: int) -> None:
+        """Keeper i's agent as ``end`` in Python would leave it, its histories aside."""
         k = self._keepers[i]
         ki, kf = self._ki[i].tolist(), self._kf[i].tolist()
         la = k.inner
@@ -229,7 +269,6 @@ class CompiledTeam:
         la._ret, la._undiscounted, la._discount = kf[L.KF_RETURN], kf[L.KF_UNDISCOUNTED], kf[L.KF_DISCOUNT]
         la._state = self._last_state[i].copy()
         la._action = ki[L.KI_ACTION]
-        la.history.append(EpisodeRecord(la._ret, la._undiscounted, h, tuple(la.sources)))
         if ki[L.KI_CLOCK] == L.CLOCK_EPISODE:  # PRQ's psi per episode: the step index of the episode just played
             la.episode_h = ki[L.KI_EPISODE]
         n = ki[L.KI_N_TRACES]
@@ -255,7 +294,6 @@ class CompiledTeam:
             a._probs = prq[L.P_PROBS, :m].copy()
             a._tau_choice = kf[L.KF_TAU_CHOICE]
             la._strategy = a._greedy if j == 0 else a._reuse[j - 1]
-            a.history.append(PRQEpisode(j, a._probs.copy(), kf[L.KF_TAU_CHOICE], la._ret, a.w.copy()))
 
 
 # --------------------------------------------------------------------------- lowering

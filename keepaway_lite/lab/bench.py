@@ -58,11 +58,13 @@ def plain_pymunk_loop(steps: int = 20000, bodies: int = 10, seed: int = 0) -> fl
 def learning_speed(task: str = "3v2", engine: str = "numba", cycles: int = 20000, seed: int = 0,
                    field: float = 25.0) -> dict[str, Any]:
     """Cycles per second of a learning team (paper exploration) over at least ``cycles``
-    cycles in whole episodes, after one warm-up episode (which loads the kernels)."""
+    cycles in whole episodes, played as a learning trial plays them (each episode reset from
+    its :func:`~keepaway_lite.lab.training.episode_seed`, :data:`~keepaway_lite.lab.training.RUN_EPISODES`
+    at a time through ``env.run_episodes``), after one warm-up episode (which loads the kernels)."""
     from keepaway_lite.keepaway.config import KeepawayConfig
     from keepaway_lite.keepaway.env import KeepawayEnv
     from keepaway_lite.lab.protocol import LearnParams
-    from keepaway_lite.lab.training import make_keepers
+    from keepaway_lite.lab.training import RUN_EPISODES, episode_seed, make_keepers
 
     check_int("cycles", cycles, 1)
     cfg = KeepawayConfig.for_task(task, field, engine=engine)
@@ -70,13 +72,17 @@ def learning_speed(task: str = "3v2", engine: str = "numba", cycles: int = 20000
     env = KeepawayEnv(cfg, seed=seed)
     rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed + 1).spawn(cfg.n_keepers)]
     team = make_keepers(env, LearnParams(field_size=cfg.field_length), [], rngs)
-    env.run_episode(team)
+    env.run_episodes(team, [episode_seed(cfg.task, seed, 0)])
     warm = time.perf_counter() - t0
-    n = episodes = 0
+    n = 0
+    episodes = 1
     t0 = time.perf_counter()
-    while n < cycles:
-        n += env.run_episode(team).cycles
-        episodes += 1
+    while n < cycles:  # the episodes' seeds are drawn inside the timing, as a trial draws them
+        logs = env.run_episodes(team, [episode_seed(cfg.task, seed, episodes + j) for j in range(RUN_EPISODES)],
+                                elapsed=n * cfg.cycle_seconds, stop_at=cycles * cfg.cycle_seconds)
+        n += sum(log.cycles for log in logs)
+        episodes += len(logs)
+    episodes -= 1
     wall = time.perf_counter() - t0
     return {"task": cfg.task, "engine": engine, "cycles": n, "episodes": episodes, "wall_s": wall,
             "cycles_per_second": n / wall, "first_episode_s": warm,

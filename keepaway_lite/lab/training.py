@@ -44,6 +44,11 @@ def trial_seed_sequence(task: str, arm: str, seed: int) -> np.random.SeedSequenc
 _EPISODE_STREAMS = {"train": 1, "eval": 2}
 
 
+#: Training episodes :func:`learn` hands :meth:`~keepaway_lite.keepaway.env.KeepawayEnv.run_episodes` at
+#: a time (fewer when a checkpoint or the end comes first); the same curve for any number.
+RUN_EPISODES = 32
+
+
 def episode_seed(task: str, seed: int, episode: int, stream: str = "train") -> int:
     """The seed the environment is reset from before episode ``episode`` (0, 1, ...) of a trial.
 
@@ -412,19 +417,23 @@ def learn(
     last_report = time.monotonic()
     k = 0
     while total < limit:
-        env.reset(seed=episode_seed(task, seed, k))
-        if team is not None:
+        ck_due = checkpointing and next_ck * eval_every_hours <= hours + 1e-9
+        if team is None:  # a run of episodes, up to the next checkpoint or the end (env.run_episodes)
+            stop = min(limit, next_ck * eval_every_hours * 3600.0 - 1e-6) if ck_due else limit
+            logs = env.run_episodes(agents, [episode_seed(task, seed, k + j) for j in range(RUN_EPISODES)],
+                                    elapsed=total, stop_at=stop)
+        else:  # the team chooses between episodes
+            env.reset(seed=episode_seed(task, seed, k))
             team.before_episode()
-        log = env.run_episode(agents)
-        if team is not None:
+            logs = [env.run_episode(agents)]
             team.after_episode()
-        k += 1
-        durations.append(log.seconds)
-        total += log.seconds
-        cycles += log.cycles
-        turnovers += log.ended_by == "turnover"
-        if checkpointing and next_ck * eval_every_hours <= hours + 1e-9 \
-                and total >= next_ck * eval_every_hours * 3600.0 - 1e-6:
+        for log in logs:
+            k += 1
+            durations.append(log.seconds)
+            total += log.seconds
+            cycles += log.cycles
+            turnovers += log.ended_by == "turnover"
+        if ck_due and total >= next_ck * eval_every_hours * 3600.0 - 1e-6:
             checkpoint()
         if progress is not None and time.monotonic() - last_report >= PROGRESS_SECONDS:
             progress(total / 3600.0)

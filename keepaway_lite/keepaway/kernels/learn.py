@@ -781,3 +781,41 @@ def team_end(started: np.ndarray, reward: np.ndarray, reals: np.ndarray, ints: n
     return end(started, reward, view2(ints, layout[V_KEEPERS_I]), view2(reals, layout[V_KEEPERS_F]),
                view1(reals, layout[V_WEIGHTS]), view3(ints, layout[V_TRACES]), view2(reals, layout[V_TRACE_VALUES]),
                view2(ints, layout[V_LAST_TILES]), view3(reals, layout[V_PRQ]), mark)
+
+
+@kernel
+def team_record(e: int, started: np.ndarray, reals: np.ndarray, ints: np.ndarray, layout: np.ndarray,
+                sources: np.ndarray, used: np.ndarray, rec_f: np.ndarray, rec_i: np.ndarray, rec_p: np.ndarray,
+                rec_w: np.ndarray, rec_src: np.ndarray) -> bool:
+    """After :func:`team_end` of episode ``e`` of a run: what each keeper that ``started`` would
+    append to its agents' histories, into row ``e`` of ``rec_f`` (return, undiscounted return,
+    PRQ's tau at its choice), ``rec_i`` (steps, PRQ's choice, where its sources begin in
+    ``rec_src``), ``rec_p`` and ``rec_w`` (PRQ's probabilities and W); its sources (the policy of
+    each step) into ``rec_src`` from ``used[0]`` on. False, and nothing written, when ``rec_src``
+    has no room for them."""
+    ki = view2(ints, layout[V_KEEPERS_I])
+    kf = view2(reals, layout[V_KEEPERS_F])
+    prq = view3(reals, layout[V_PRQ])
+    need = 0
+    for i in range(ki.shape[0]):
+        if started[i]:
+            need += ki[i, KI_H]
+    if used[0] + need > rec_src.shape[0]:
+        return False
+    for i in range(ki.shape[0]):
+        if not started[i]:
+            continue
+        h = ki[i, KI_H]
+        rec_f[e, i, 0] = kf[i, KF_RETURN]
+        rec_f[e, i, 1] = kf[i, KF_UNDISCOUNTED]
+        rec_f[e, i, 2] = kf[i, KF_TAU_CHOICE]
+        rec_i[e, i, 0] = h
+        rec_i[e, i, 1] = ki[i, KI_CHOSEN]
+        rec_i[e, i, 2] = used[0]
+        for j in range(prq.shape[2]):
+            rec_p[e, i, j] = prq[i, P_PROBS, j]
+            rec_w[e, i, j] = prq[i, P_W, j]
+        for t in range(h):
+            rec_src[used[0] + t] = sources[i, t]
+        used[0] += h
+    return True
