@@ -124,7 +124,7 @@ def test_stepping_by_hand_after_a_compiled_episode_plays_the_python_agents():
 
 @pytest.mark.parametrize("task", ["3v2", "5v4"])
 def test_whole_episodes_in_kernels_are_the_same_in_both_engines(task):
-    """run_episode plays whole episodes in kernels.cycle.play (pymunk's C functions called from the
+    """run_episode plays whole episodes in kernels.run.play_run (pymunk's C functions called from the
     kernel, the compiled team deciding): the python engine, which runs the same loop uncompiled,
     gives the same episodes and the same learned weights."""
     from keepaway_lite.lab.protocol import LearnParams

@@ -43,10 +43,14 @@ RUN_KERNELS = "keepaway_lite.keepaway.kernels.run"
 RUN_SOURCES = 16
 """The module of the cycle's kernels (:func:`keepaway_lite._jit.kernels` compiles it)."""
 
-# why kernels.cycle.play hands back (its PLAY_* constants), and what it is given without a team
+# why kernels.run.play_run hands back (its PLAY_* constants), and what it is given without a team
 PLAY_OVER, PLAY_DECIDE, PLAY_TEAM, PLAY_NOISE, PLAY_LIMIT = 0, 1, 2, 3, 4
 _NO_TEAM = (np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros((1, 4), dtype=np.int64), np.zeros(1, dtype=np.bool_))
 _NO_SOURCES = np.zeros((1, 1), dtype=np.int64)
+# what kernels.run.play_run is given for one episode (single): a run at its play phase, no records
+_ONE_EPISODE = (np.zeros((1, 1)), np.zeros(6), np.array([0, 1, 1, 0], dtype=np.int64), np.zeros(2),
+                np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1, 1)), np.zeros((1, 1, 1), dtype=np.int64),
+                np.zeros((1, 1, 1)), np.zeros((1, 1, 1)), np.zeros(1, dtype=np.int64))
 
 KWY_HEADER_FIELDS = (
     "# Description of Fields:\n"
@@ -484,7 +488,7 @@ class KeepawayEnv:
             raise
 
     def _play(self, team: Any, max_cycles: int | None) -> EpisodeLog:
-        """The loop of :meth:`run_episode`: the cycles in :func:`~keepaway_lite.keepaway.kernels.cycle.play`,
+        """The loop of :meth:`run_episode`: the cycles in :func:`~keepaway_lite.keepaway.kernels.run.play_run`,
         pymunk's C functions called from there, back here only when Python is needed."""
         native = self.world.space_link.native()
         if native is None:  # pragma: no cover - a pymunk without the batch internals
@@ -505,10 +509,10 @@ class KeepawayEnv:
         S[L.S_PLAYED] = 0
         S[L.S_N_DECIDERS] = k.observe(*self._observe_args)
         decided = False
-        play = k.play
+        play_run = kernels(RUN_KERNELS, w.engine).play_run
         while True:
             sources = team._sources if team is not None else _NO_SOURCES
-            why = play(*head, team is not None, *team_arrays, sources, decided, limit)
+            why = play_run(*head, *team_arrays, sources, *_ONE_EPISODE, team is not None, True, decided, limit)
             decided = False
             if why == PLAY_OVER:
                 break
@@ -598,7 +602,7 @@ class KeepawayEnv:
         decided = False
         while True:
             why = play_run(*head, *team_arrays, team._sources, raw, start, run, runf, ep_out, rec_f, rec_i,
-                           rec_p, rec_w, rec_src, decided)
+                           rec_p, rec_w, rec_src, True, False, decided, -1)
             decided = False
             if why == R.RUN_OVER:
                 break

@@ -145,7 +145,7 @@ class _SpaceLink:
             return None
 
     def native(self) -> tuple[Any, ...] | None:
-        """What :func:`keepaway_lite.keepaway.kernels.cycle.play` needs to call pymunk's C functions
+        """What :func:`keepaway_lite.keepaway.kernels.run.play_run` needs to call pymunk's C functions
         itself: the positions and contacts views, the (num, max) views of the batch arrays, the space,
         ctypes handles of ``cpSpaceEachBody``, ``cpSpaceEachCachedArbiter`` and ``cpSpaceStep``, and the
         batch iterators with their records (as addresses). The get and contact arrays are grown first

@@ -46,16 +46,13 @@ from keepaway_lite.keepaway.kernels.layout import (
     S_DONE,
     S_ENDED_BY,
     S_FASTEST,
-    S_N_DECIDERS,
     S_N_PAIRS,
     S_NOISE_END,
     S_NOISE_POS,
     S_PASS_FROM,
     S_PASS_TARGET,
-    S_PLAYED,
     S_TAKE_TIME,
 )
-from keepaway_lite.keepaway.kernels.learn import team_decide
 from keepaway_lite.keepaway.kernels.physics import (
     after_step,
     clear_commands,
@@ -241,66 +238,10 @@ def after_and_observe(P: np.ndarray, S: np.ndarray, dash_table: np.ndarray, gx: 
     return observe(P, S, E, pos, kickable, deciders, first, reward, svec)
 
 
-#: What :func:`play` returns: why it handed back to its caller.
+#: What :func:`~keepaway_lite.keepaway.kernels.run.play_run` returns: why it handed back to its caller.
 PLAY_OVER = 0        # the episode is over
 PLAY_DECIDE = 1      # keepers decide and their agents are Python objects: the caller asks them
 PLAY_TEAM = 2        # the compiled team needs its caller (a buffer to refill)
 PLAY_NOISE = 3       # the noise buffer runs low
 PLAY_LIMIT = 4       # max_cycles went by without an end
 PLAY_FULL = 5        # pymunk's contact buffer is nearly full (never, with the capacity it is given)
-
-
-@kernel
-def play(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray, gx: np.ndarray, gy: np.ndarray,
-         pos: np.ndarray, vel: np.ndarray, ang: np.ndarray, bdist: np.ndarray, kickable: np.ndarray,
-         path: np.ndarray, cyc: np.ndarray, targets: np.ndarray, tsort: np.ndarray, actions: np.ndarray,
-         cmd_kind: np.ndarray, cmd_val: np.ndarray, kick_acc: np.ndarray, noise: np.ndarray, xv: np.ndarray,
-         last_speed: np.ndarray, body_ids: np.ndarray, deciders: np.ndarray, first: np.ndarray,
-         reward: np.ndarray, svec: np.ndarray, moved: np.ndarray, contacts: np.ndarray, set_nm: np.ndarray,
-         get_nm: np.ndarray, contact_nm: np.ndarray, space: int, each_body, each_arbiter, space_step, set_fn: int, set_data: int, get_fn: int,
-         get_data: int, arbiter_fn: int, arbiter_data: int, team: bool, reals: np.ndarray, ints: np.ndarray,
-         layout: np.ndarray, mark: np.ndarray, sources: np.ndarray, decided: bool, max_cycles: int) -> int:
-    """Cycles of one episode, pymunk's step included, until the caller is needed (``PLAY_*``).
-
-    The same cycle as :func:`observe`, the agents, :func:`act`, pymunk, :func:`after_and_observe`,
-    with pymunk's C functions called from here: ``each_body`` (``cpSpaceEachBody``) with
-    ``pymunk.batch``'s set iterator hands pymunk every body's position and velocity from ``xv``
-    and its get iterator reads the positions back into ``moved``; ``each_arbiter``
-    (``cpSpaceEachCachedArbiter``) reads the contacts into ``contacts``; ``space_step`` is
-    ``cpSpaceStep``. ``set_nm``, ``get_nm``, ``contact_nm`` view the (num, max) fields of the
-    three batch arrays, which the iterators use as cursors. With ``team`` the compiled team's kernel
-    decides (:func:`~keepaway_lite.keepaway.kernels.learn.team_decide`); without it, or when
-    the team needs a refill, control goes back to the caller, which decides and calls again
-    with ``decided``. The cycles played are counted in ``S[S_PLAYED]``.
-    """
-    while True:
-        nd = S[S_N_DECIDERS]
-        if nd > 0 and not decided:
-            if not team:
-                return PLAY_DECIDE
-            if team_decide(first, reward, svec, deciders[:nd], actions, reals, ints, layout, mark, sources) != 0:
-                return PLAY_TEAM
-        decided = False
-        act(P, S, E, dash_table, pos, vel, ang, bdist, kickable, path, cyc, targets, tsort, actions, cmd_kind,
-            cmd_val, kick_acc, noise, xv, last_speed)
-        set_nm[0] = 0
-        each_body(space, set_fn, set_data)
-        space_step(space, 1.0)
-        get_nm[0] = 0
-        each_body(space, get_fn, get_data)
-        contact_nm[0] = 0
-        each_arbiter(space, arbiter_fn, arbiter_data)
-        S[S_N_PAIRS] = contact_nm[0] // 3
-        nd = after_and_observe(P, S, dash_table, gx, gy, moved, pos, vel, ang, xv, contacts, body_ids, noise,
-                               bdist, kickable, path, cyc, targets, tsort, E, deciders, first, reward, svec)
-        S[S_PLAYED] += 1
-        if nd < 0:
-            S[S_N_DECIDERS] = 0
-            return PLAY_OVER
-        S[S_N_DECIDERS] = nd
-        if S[S_ATTENTION]:
-            return PLAY_NOISE
-        if contact_nm[1] - contact_nm[0] < 3 * (pos.shape[0] * (pos.shape[0] - 1) // 2) + 3:
-            return PLAY_FULL
-        if 0 <= max_cycles < S[S_PLAYED]:
-            return PLAY_LIMIT

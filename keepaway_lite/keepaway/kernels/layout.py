@@ -79,7 +79,7 @@ S_N_PAIRS = 11       # overlapping pairs pymunk reported in the last step
 S_COLLISIONS = 12    # pairs resolved in the last step
 S_NOISE_END = 13     # the noise buffer must be refilled once S_NOISE_POS passes this
 S_ATTENTION = 14     # set by the cycle when the noise buffer runs low (the caller refills it)
-S_N_DECIDERS = 15    # keepers that decide next cycle (kernels.cycle.play)
+S_N_DECIDERS = 15    # keepers that decide next cycle (kernels.run.play_run)
 S_PLAYED = 16        # cycles play() has run in this episode
 N_STATE = 17
 

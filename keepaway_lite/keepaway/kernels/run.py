@@ -11,7 +11,7 @@ between them. The same episodes, to the last bit, because each part is the one-b
   draws, ``KeepawayEnv.reset_positions``) and the first block of motion noise
   (``NOISE_BLOCK`` draws, ``uniform(-1, 1)``). ``uniform(a, b)`` is ``a + (b - a) u`` in numpy, so
   these are its numbers. A later block of noise is drawn by the caller from the same Generator;
-- the cycles: :func:`~keepaway_lite.keepaway.kernels.cycle.play` itself;
+- the cycles: the loop of :func:`play_run`, which also plays single episodes (``KeepawayEnv.run_episode``);
 - the end: the terminal backups and PRQ's gains (:func:`~keepaway_lite.keepaway.kernels.learn.team_end`),
   then each keeper's episode record (:func:`~keepaway_lite.keepaway.kernels.learn.team_record`),
   which the caller turns into the agents' histories when the run is over.
@@ -30,7 +30,17 @@ from __future__ import annotations
 import numpy as np
 
 from keepaway_lite._jit import kernel
-from keepaway_lite.keepaway.kernels.cycle import PLAY_OVER, observe, play
+from keepaway_lite.keepaway.kernels.cycle import (
+    PLAY_DECIDE,
+    PLAY_FULL,
+    PLAY_LIMIT,
+    PLAY_NOISE,
+    PLAY_OVER,
+    PLAY_TEAM,
+    act,
+    after_and_observe,
+    observe,
+)
 from keepaway_lite.keepaway.kernels.layout import (
     E_DECISIONS,
     E_LAST_ACTION,
@@ -51,7 +61,7 @@ from keepaway_lite.keepaway.kernels.layout import (
     S_PLAYED,
     S_TAKE_TIME,
 )
-from keepaway_lite.keepaway.kernels.learn import team_end, team_record, uniform_index
+from keepaway_lite.keepaway.kernels.learn import team_decide, team_end, team_record, uniform_index
 from keepaway_lite.keepaway.kernels.physics import clear_commands
 from keepaway_lite.keepaway.kernels.skills import analyse
 
@@ -70,7 +80,7 @@ RUNF_COUNT = 2
 START_HALF_LENGTH, START_HALF_WIDTH, START_JITTER, START_CENTRE, START_BALL_X, START_BALL_Y = 0, 1, 2, 3, 4, 5
 START_COUNT = 6
 
-#: What :func:`play_run` returns besides :func:`~keepaway_lite.keepaway.kernels.cycle.play`'s
+#: What :func:`play_run` returns besides :mod:`~keepaway_lite.keepaway.kernels.cycle`'s
 #: ``PLAY_*`` (and, below 0, an error of :func:`~keepaway_lite.keepaway.kernels.learn.team_end`).
 RUN_OVER = 6      # the run is over: run[RUN_EPISODE] + 1 episodes were played
 RUN_FLUSH = 7     # rec_src has no room for this episode's sources: the caller grows it and calls again
@@ -143,11 +153,31 @@ def play_run(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray
              reals: np.ndarray, ints: np.ndarray, layout: np.ndarray, mark: np.ndarray, sources: np.ndarray,
              raw: np.ndarray, start: np.ndarray, run: np.ndarray, runf: np.ndarray, ep_out: np.ndarray,
              rec_f: np.ndarray, rec_i: np.ndarray, rec_p: np.ndarray, rec_w: np.ndarray, rec_src: np.ndarray,
-             decided: bool) -> int:
-    """Episodes of the compiled team, one after another, until the run is over (``RUN_OVER``) or
-    the caller is needed (``play``'s ``PLAY_TEAM`` or ``PLAY_NOISE``, ``RUN_FLUSH``, an error below
-    0); the caller does what it asks and calls again (with ``decided`` after the team's decision).
-    Episode ``e`` starts from the uniforms ``raw[e]`` (see the module docstring)."""
+             team: bool, single: bool, decided: bool, max_cycles: int) -> int:
+    """Cycles of episodes, pymunk's step included, until the caller is needed (``PLAY_*`` of
+    :mod:`~keepaway_lite.keepaway.kernels.cycle`, ``RUN_FLUSH``, an error below 0) or the run is over
+    (``RUN_OVER``); the caller does what it asks and calls again (with ``decided`` after a decision).
+
+    A cycle is :func:`~keepaway_lite.keepaway.kernels.cycle.observe`'s deciders, the agents,
+    :func:`~keepaway_lite.keepaway.kernels.cycle.act`, pymunk, then
+    :func:`~keepaway_lite.keepaway.kernels.cycle.after_and_observe`, with pymunk's C functions
+    called from here: ``each_body`` (``cpSpaceEachBody``) with ``pymunk.batch``'s set iterator hands
+    pymunk every body's position and velocity from ``xv`` and its get iterator reads the positions
+    back into ``moved``; ``each_arbiter`` (``cpSpaceEachCachedArbiter``) reads the contacts into
+    ``contacts``; ``space_step`` is ``cpSpaceStep``. ``set_nm``, ``get_nm``, ``contact_nm`` view the
+    (num, max) fields of the three batch arrays, which the iterators use as cursors. With ``team``
+    the compiled team's kernel decides (:func:`~keepaway_lite.keepaway.kernels.learn.team_decide`);
+    without it (``PLAY_DECIDE``), or when the team needs a refill (``PLAY_TEAM``), control goes back
+    to the caller. The cycles played in the episode are counted in ``S[S_PLAYED]``; more than
+    ``max_cycles`` of them (-1: no limit) return ``PLAY_LIMIT``.
+
+    A run (``single`` False, the compiled team playing): episode ``e`` starts from the uniforms
+    ``raw[e]`` and ends in the team's terminal backups and records (see the module docstring).
+    ``single``: one episode the caller has laid out (``run[RUN_PHASE]`` is ``RUN_PLAY``; ``raw`` and
+    the records are not read), returning ``PLAY_OVER`` at its end: ``KeepawayEnv.run_episode``.
+    One kernel called from Python for both (a kernel is compiled with all it calls, each time it is
+    called from Python), so the cycle is compiled once.
+    """
     nk = int(P[P_N_KEEPERS])
     started = np.zeros(nk, dtype=np.bool_)
     ends = np.zeros(nk)
@@ -163,14 +193,41 @@ def play_run(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray
             run[RUN_PHASE] = RUN_PLAY
             decided = False
         if run[RUN_PHASE] == RUN_PLAY:
-            why = play(P, S, E, dash_table, gx, gy, pos, vel, ang, bdist, kickable, path, cyc, targets, tsort,
-                       actions, cmd_kind, cmd_val, kick_acc, noise, xv, last_speed, body_ids, deciders, first,
-                       reward, svec, moved, contacts, set_nm, get_nm, contact_nm, space, each_body, each_arbiter,
-                       space_step, set_fn, set_data, get_fn, get_data, arbiter_fn, arbiter_data, True, reals,
-                       ints, layout, mark, sources, decided, -1)
-            decided = False
-            if why != PLAY_OVER:
-                return why
+            while True:  # the episode's cycles, pymunk's step included
+                nd = S[S_N_DECIDERS]
+                if nd > 0 and not decided:
+                    if not team:
+                        return PLAY_DECIDE
+                    if team_decide(first, reward, svec, deciders[:nd], actions, reals, ints, layout, mark,
+                                   sources) != 0:
+                        return PLAY_TEAM
+                decided = False
+                act(P, S, E, dash_table, pos, vel, ang, bdist, kickable, path, cyc, targets, tsort, actions,
+                    cmd_kind, cmd_val, kick_acc, noise, xv, last_speed)
+                set_nm[0] = 0
+                each_body(space, set_fn, set_data)
+                space_step(space, 1.0)
+                get_nm[0] = 0
+                each_body(space, get_fn, get_data)
+                contact_nm[0] = 0
+                each_arbiter(space, arbiter_fn, arbiter_data)
+                S[S_N_PAIRS] = contact_nm[0] // 3
+                nd = after_and_observe(P, S, dash_table, gx, gy, moved, pos, vel, ang, xv, contacts, body_ids,
+                                       noise, bdist, kickable, path, cyc, targets, tsort, E, deciders, first,
+                                       reward, svec)
+                S[S_PLAYED] += 1
+                if nd < 0:
+                    S[S_N_DECIDERS] = 0
+                    break
+                S[S_N_DECIDERS] = nd
+                if S[S_ATTENTION]:
+                    return PLAY_NOISE
+                if contact_nm[1] - contact_nm[0] < 3 * (pos.shape[0] * (pos.shape[0] - 1) // 2) + 3:
+                    return PLAY_FULL
+                if 0 <= max_cycles < S[S_PLAYED]:
+                    return PLAY_LIMIT
+            if single:
+                return PLAY_OVER
             cycle = S[S_CYCLE]
             for i in range(nk):
                 started[i] = E[i, E_STARTED] == 1
