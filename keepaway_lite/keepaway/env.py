@@ -33,22 +33,26 @@ from keepaway_lite._jit import kernels
 from keepaway_lite._validate import check_int
 from keepaway_lite.keepaway.config import KeepawayConfig
 from keepaway_lite.keepaway.kernels import layout as L
+from keepaway_lite.keepaway.kernels import run as R
 from keepaway_lite.keepaway.physics import World
 from keepaway_lite.mdp import Domain, uniform_index
 from keepaway_lite.state_variables import state_variable_names
 
 CYCLE_KERNELS = "keepaway_lite.keepaway.kernels.cycle"
-RUN_KERNELS = "keepaway_lite.keepaway.kernels.run"
-#: Room for this many steps' sources a keeper and an episode in a run's records at first (it grows).
-RUN_SOURCES = 16
 """The module of the cycle's kernels (:func:`keepaway_lite._jit.kernels` compiles it)."""
+RUN_KERNELS = "keepaway_lite.keepaway.kernels.run"
+"""The module of the kernel that plays episodes and runs of them (``play_run``)."""
+RUN_SOURCES = 16
+"""Room for this many steps' sources a keeper and an episode in a run's records at first (it grows)."""
 
 # why kernels.run.play_run hands back (its PLAY_* constants), and what it is given without a team
 PLAY_OVER, PLAY_DECIDE, PLAY_TEAM, PLAY_NOISE, PLAY_LIMIT = 0, 1, 2, 3, 4
 _NO_TEAM = (np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros((1, 4), dtype=np.int64), np.zeros(1, dtype=np.bool_))
 _NO_SOURCES = np.zeros((1, 1), dtype=np.int64)
 # what kernels.run.play_run is given for one episode (single): a run at its play phase, no records
-_ONE_EPISODE = (np.zeros((1, 1)), np.zeros(6), np.array([0, 1, 1, 0], dtype=np.int64), np.zeros(2),
+_ONE_RUN = np.zeros(R.RUN_COUNT, dtype=np.int64)
+_ONE_RUN[[R.RUN_PHASE, R.RUN_N]] = R.RUN_PLAY, 1
+_ONE_EPISODE = (np.zeros((1, 1)), np.zeros(R.START_COUNT), _ONE_RUN, np.zeros(R.RUNF_COUNT),
                 np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1, 1)), np.zeros((1, 1, 1), dtype=np.int64),
                 np.zeros((1, 1, 1)), np.zeros((1, 1, 1)), np.zeros(1, dtype=np.int64))
 
@@ -569,7 +573,6 @@ class KeepawayEnv:
     def _play_run(self, agents: Sequence[Any], team: Any, native: tuple[Any, ...], seeds: list[int],
                   elapsed: float, stop_at: float) -> list[EpisodeLog]:
         """:meth:`run_episodes` in :func:`~keepaway_lite.keepaway.kernels.run.play_run`."""
-        from keepaway_lite.keepaway.kernels import run as R
         from keepaway_lite.keepaway.physics import NOISE_BLOCK
 
         cfg = self.config
@@ -583,7 +586,8 @@ class KeepawayEnv:
         hl, hw = cfg.field_length / 2.0, cfg.field_width / 2.0
         start = np.array([hl, hw, cfg.start_slot_jitter, cfg.centre_slot_jitter, -hl + cfg.ball_start_offset,
                           -hw + cfg.ball_start_offset])
-        run = np.array([0, R.RUN_SETUP, len(seeds), 0], dtype=np.int64)
+        run = np.zeros(R.RUN_COUNT, dtype=np.int64)
+        run[[R.RUN_PHASE, R.RUN_N]] = R.RUN_SETUP, len(seeds)
         runf = np.array([elapsed, stop_at])
         m = team._prq.shape[2]
         ep_out = np.zeros((len(seeds), 2 + 2 * nk), dtype=np.int64)

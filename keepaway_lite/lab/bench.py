@@ -74,15 +74,14 @@ def learning_speed(task: str = "3v2", engine: str = "numba", cycles: int = 20000
     team = make_keepers(env, LearnParams(field_size=cfg.field_length), [], rngs)
     env.run_episodes(team, [episode_seed(cfg.task, seed, 0)])
     warm = time.perf_counter() - t0
-    n = 0
-    episodes = 1
+    n = episodes = 0
     t0 = time.perf_counter()
     while n < cycles:  # the episodes' seeds are drawn inside the timing, as a trial draws them
-        logs = env.run_episodes(team, [episode_seed(cfg.task, seed, episodes + j) for j in range(RUN_EPISODES)],
+        first = 1 + episodes  # episode 0 was the warm-up
+        logs = env.run_episodes(team, [episode_seed(cfg.task, seed, first + j) for j in range(RUN_EPISODES)],
                                 elapsed=n * cfg.cycle_seconds, stop_at=cycles * cfg.cycle_seconds)
         n += sum(log.cycles for log in logs)
         episodes += len(logs)
-    episodes -= 1
     wall = time.perf_counter() - t0
     return {"task": cfg.task, "engine": engine, "cycles": n, "episodes": episodes, "wall_s": wall,
             "cycles_per_second": n / wall, "first_episode_s": warm,

@@ -418,8 +418,9 @@ def learn(
     k = 0
     while total < limit:
         ck_due = checkpointing and next_ck * eval_every_hours <= hours + 1e-9
+        ck_at = next_ck * eval_every_hours * 3600.0 - 1e-6  # the next checkpoint, once training time reaches it
         if team is None:  # a run of episodes, up to the next checkpoint or the end (env.run_episodes)
-            stop = min(limit, next_ck * eval_every_hours * 3600.0 - 1e-6) if ck_due else limit
+            stop = min(limit, ck_at) if ck_due else limit
             logs = env.run_episodes(agents, [episode_seed(task, seed, k + j) for j in range(RUN_EPISODES)],
                                     elapsed=total, stop_at=stop)
         else:  # the team chooses between episodes
@@ -433,7 +434,7 @@ def learn(
             total += log.seconds
             cycles += log.cycles
             turnovers += log.ended_by == "turnover"
-        if ck_due and total >= next_ck * eval_every_hours * 3600.0 - 1e-6:
+        if ck_due and total >= ck_at:
             checkpoint()
         if progress is not None and time.monotonic() - last_report >= PROGRESS_SECONDS:
             progress(total / 3600.0)
