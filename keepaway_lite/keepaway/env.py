@@ -491,6 +491,15 @@ class KeepawayEnv:
             self._team_agents = ()  # an episode cut short: the team's state is not the agents' any more
             raise
 
+    def _play_run_head(self, native: tuple[Any, ...]) -> tuple[Any, ...]:
+        """The world's and the cycle's arrays and pymunk's handles (``native``) that
+        :func:`~keepaway_lite.keepaway.kernels.run.play_run` takes first, for a single episode and a run alike."""
+        w = self.world
+        return (w.P, w.S, self.E, self.dash_table, self.grid_x, self.grid_y, w.pos, w.vel, w.ang, self.ball_dist,
+                self.kickable, self.path, self.intercept_cycles, self.getopen_targets, self.takers_by_ball,
+                self.actions, w.cmd_kind, w.cmd_val, w.kick_acc, w.noise_buffer, w.xv, w.last_speed,
+                w.space_link.body_ids, self.deciders, self.first, self.rewards, self.states) + native
+
     def _play(self, team: Any, max_cycles: int | None) -> EpisodeLog:
         """The loop of :meth:`run_episode`: the cycles in :func:`~keepaway_lite.keepaway.kernels.run.play_run`,
         pymunk's C functions called from there, back here only when Python is needed."""
@@ -500,10 +509,7 @@ class KeepawayEnv:
         k = self._k
         w = self.world
         S = w.S
-        head = (w.P, S, self.E, self.dash_table, self.grid_x, self.grid_y, w.pos, w.vel, w.ang, self.ball_dist,
-                self.kickable, self.path, self.intercept_cycles, self.getopen_targets, self.takers_by_ball,
-                self.actions, w.cmd_kind, w.cmd_val, w.kick_acc, w.noise_buffer, w.xv, w.last_speed,
-                w.space_link.body_ids, self.deciders, self.first, self.rewards, self.states) + native
+        head = self._play_run_head(native)
         if team is not None:
             team_arrays: tuple[Any, ...] = (team._reals, team._ints, team._layout, team._mark)
             team.prepare()  # the keepers' buffers full: their first decisions need no call back
@@ -594,10 +600,7 @@ class KeepawayEnv:
         rec_f, rec_i = np.zeros((len(seeds), nk, 3)), np.zeros((len(seeds), nk, 3), dtype=np.int64)
         rec_p, rec_w = np.zeros((len(seeds), nk, m)), np.zeros((len(seeds), nk, m))
         rec_src = np.zeros(RUN_SOURCES * nk * len(seeds), dtype=np.int64)
-        head = (w.P, S, self.E, self.dash_table, self.grid_x, self.grid_y, w.pos, w.vel, w.ang, self.ball_dist,
-                self.kickable, self.path, self.intercept_cycles, self.getopen_targets, self.takers_by_ball,
-                self.actions, w.cmd_kind, w.cmd_val, w.kick_acc, w.noise_buffer, w.xv, w.last_speed,
-                w.space_link.body_ids, self.deciders, self.first, self.rewards, self.states) + native
+        head = self._play_run_head(native)
         team_arrays = (team._reals, team._ints, team._layout, team._mark)
         play_run = kernels(RUN_KERNELS, w.engine).play_run
         self._agents = agents
