@@ -110,3 +110,27 @@ def test_a_killed_run_keeps_its_finished_trials_and_a_rerun_skips_them(tmp_path,
     assert len(done) == 5 * SEEDS and all(done[k] == v for k, v in kept.items())
     assert all((out / "trials" / k / "curve.csv").stat().st_mtime_ns == ns for k, ns in stamps.items())
     assert (out / "metrics.json").is_file()
+
+
+def test_a_trials_temporary_folder_is_registered_before_it_exists(tmp_path, monkeypatch):
+    """A worker told to stop deletes its trials' temporary folders (executors._leave_worker). A stop
+    that came between a folder's creation and its registration once left one behind (a killed pool
+    run, on a clean clone): the name is now registered first, then the folder made."""
+    import tempfile
+
+    from keepaway_lite.lab import executors
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    real_mkdir = os.mkdir
+    registered_first: list[bool] = []
+
+    def mkdir(path, *args):
+        registered_first.append(str(path) in executors._WORKER_TEMP)
+        return real_mkdir(path, *args)
+
+    monkeypatch.setattr(executors.os, "mkdir", mkdir)
+    with executors.worker_temp_dir("keepaway-test-") as folder:
+        assert Path(folder).is_dir() and Path(folder).parent == tmp_path and folder in executors._WORKER_TEMP
+        (Path(folder) / "f").write_text("x")
+    assert registered_first == [True]
+    assert not Path(folder).exists() and folder not in executors._WORKER_TEMP

@@ -9,6 +9,7 @@ import re
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -313,7 +314,7 @@ def test_a_dependency_without_policies_is_a_clear_error(tmp_path):
 
 
 def test_the_worker_returns_every_file_and_keeps_none(tmp_path, monkeypatch):
-    monkeypatch.setattr(R.tempfile, "tempdir", str(tmp_path / "worker-tmp"))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "worker-tmp"))
     (tmp_path / "worker-tmp").mkdir()
     res = R.execute_trial(S32, trial_identity(S32), {})
     assert list((tmp_path / "worker-tmp").iterdir()) == []  # its temporary folder is gone

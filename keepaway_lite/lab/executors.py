@@ -14,8 +14,10 @@ import os
 import shutil
 import signal
 import socket
+import tempfile
 import threading
 import time
+import uuid
 from typing import Any, Callable, Iterator
 
 from keepaway_lite._validate import check_int, check_range
@@ -51,11 +53,23 @@ _WORKER_TEMP: set[str] = set()  # the temporary folders of the trials this proce
 
 
 @contextlib.contextmanager
-def _worker_temp(folder: str) -> Iterator[None]:
-    _WORKER_TEMP.add(folder)
+def worker_temp_dir(prefix: str) -> Iterator[str]:
+    """A temporary folder for one trial (``prefix`` and a random name, in the system's temporary
+    folder), deleted when the block ends and also when the worker is stopped midway
+    (:func:`_leave_worker`). Its name is registered before the folder is made, so a stop that comes
+    as the trial starts cannot leave it behind (a registered name with no folder yet is skipped)."""
+    while True:
+        folder = os.path.join(tempfile.gettempdir(), f"{prefix}{uuid.uuid4().hex[:12]}")
+        _WORKER_TEMP.add(folder)
+        try:
+            os.mkdir(folder, 0o700)
+            break
+        except FileExistsError:  # another folder has that name: take another
+            _WORKER_TEMP.discard(folder)
     try:
-        yield
+        yield folder
     finally:
+        shutil.rmtree(folder, ignore_errors=True)
         _WORKER_TEMP.discard(folder)
 
 

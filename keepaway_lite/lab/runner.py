@@ -44,7 +44,6 @@ import io
 import json
 import os
 import shutil
-import tempfile
 import time
 import uuid
 import zipfile
@@ -53,7 +52,7 @@ from typing import Any, Callable, Sequence
 from typing import Mapping as TMapping
 
 from keepaway_lite.lab import provenance
-from keepaway_lite.lab.executors import _InlineExecutor, _worker_temp
+from keepaway_lite.lab.executors import _InlineExecutor, worker_temp_dir
 from keepaway_lite.lab.progress import Progress, _Channel
 from keepaway_lite.lab.protocol import ADDED_PARAMS, TrialSpec, reuse_folder_keepers
 from keepaway_lite.lab.provenance import (
@@ -328,7 +327,7 @@ def execute_trial(
                          "client: a notebook's kernel, a long test session), or the worker runs another copy of "
                          "keepaway_lite; run the same code on both")
     n_keepers = parse_task(spec.task)[0]
-    with tempfile.TemporaryDirectory(prefix=f"keepaway-{spec.key}-") as tmp, _worker_temp(tmp):
+    with worker_temp_dir(f"keepaway-{spec.key}-") as tmp:
         libraries: dict[str, Path] = {}
         for dep in spec.dependencies:
             libraries[dep] = Path(tmp) / "sources" / dep
