@@ -23,18 +23,27 @@ files, nor the constants it imports; so the cache lives in a folder named after 
 hash of the sources of the module, of every kernel module it depends on and of
 every module of the package they import from (``KEEPAWAY_NUMBA_CACHE`` sets the
 parent folder; by default ``~/.cache/keepaway_lite/numba``).
+
+Processes that share that folder compile one at a time (:func:`compile_lock`): a kernel called
+from Python with argument types this process has not compiled yet is compiled, or loaded from
+the cache, under a lock file in the folder. The first process compiles and saves; one that
+needed the same kernels meanwhile waits, then loads them (a second or two) instead of compiling
+them beside it on the same cores (the two workers of a run, pytest's workers and the notebooks'
+kernels all start cold on a fresh clone).
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import inspect
 import os
 import sys
 import threading
+import time
 import types
 from pathlib import Path
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, Iterator, TypeVar
 
 ENGINES: tuple[str, ...] = ("numba", "python")
 """Choices of ``engine``: compiled by Numba, or the plain Python reference."""
@@ -44,6 +53,10 @@ F = TypeVar("F", bound=Callable[..., Any])
 _lock = threading.RLock()
 _compiled: dict[str, types.ModuleType] = {}
 _twins: dict[tuple[str, str], Any] = {}  # (module, name) of a plain kernel -> its dispatcher
+_lock_depth = 0  # compile_lock entered and not left in this process (under _lock)
+
+#: Seconds a process waits for another one's compile before it compiles beside it.
+COMPILE_LOCK_WAIT = 600.0
 
 
 def kernel(fn: F) -> F:
@@ -175,7 +188,7 @@ def _compile(module: str) -> types.ModuleType:
             if not is_kernel(obj):
                 continue
             if obj.__module__ == twin_name:
-                ns[name] = numba.njit(cache=cacheable)(obj)
+                ns[name] = _under_compile_lock(numba.njit(cache=cacheable)(obj))
                 _twins[(module, name)] = ns[name]
             else:  # a kernel imported from another kernel module: call its compiled twin
                 ns[name] = _twins[(obj.__module__, obj.__name__)]
@@ -183,6 +196,79 @@ def _compile(module: str) -> types.ModuleType:
         numba_config.CACHE_DIR = saved
     _compiled[module] = twin_module
     return twin_module
+
+
+@contextlib.contextmanager
+def compile_lock(wait: float | None = None) -> Iterator[None]:
+    """Hold the compile lock of the cache folder (:func:`cache_root`) for the ``with`` block.
+
+    One thread of one process at a time: the block runs under this module's lock, and under an
+    exclusive ``flock`` of ``compile.lock`` in the folder, which the operating system releases
+    when the process ends, however it ends. Re-entrant within the thread that holds it. After
+    ``wait`` seconds (default :data:`COMPILE_LOCK_WAIT`) spent waiting for another process the
+    block runs without the file lock, as it would have without one; so it does where there is no
+    ``fcntl`` (Windows) or the folder cannot be written."""
+    global _lock_depth
+    with _lock:
+        if _lock_depth:
+            _lock_depth += 1
+            try:
+                yield
+            finally:
+                _lock_depth -= 1
+            return
+        with _lock_file(COMPILE_LOCK_WAIT if wait is None else wait):
+            _lock_depth += 1
+            try:
+                yield
+            finally:
+                _lock_depth -= 1
+
+
+@contextlib.contextmanager
+def _lock_file(wait: float) -> Iterator[None]:
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows: processes compile side by side
+        yield
+        return
+    try:
+        root = cache_root()
+        root.mkdir(parents=True, exist_ok=True)
+        handle = open(root / "compile.lock", "a+b")
+    except OSError:
+        yield
+        return
+    with handle:
+        deadline = time.monotonic() + wait
+        held = False
+        while True:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                held = True
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    break
+                time.sleep(0.05)
+        try:
+            yield
+        finally:
+            if held:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _under_compile_lock(dispatcher: Any) -> Any:
+    """``dispatcher`` with its compile-on-call step (Numba looks ``_compile_for_args`` up on the
+    instance when no compiled version matches the arguments) run under :func:`compile_lock`."""
+    compile_for_args = dispatcher._compile_for_args
+
+    def locked(*args: Any, **kws: Any) -> Any:
+        with compile_lock():
+            return compile_for_args(*args, **kws)
+
+    dispatcher._compile_for_args = locked
+    return dispatcher
 
 
 def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
@@ -193,4 +279,4 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
 
 
 __all__ = ["ENGINES", "kernel", "is_kernel", "check_engine", "kernels", "numba_available",
-           "source_hash", "cache_root", "warm"]
+           "source_hash", "cache_root", "compile_lock", "warm"]

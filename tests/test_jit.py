@@ -38,3 +38,84 @@ def test_the_cache_folder_follows_the_constants_a_kernel_imports(monkeypatch):
 def test_an_unknown_engine_is_a_sentence():
     with pytest.raises(ValueError, match=r"engine must be one of 'numba', 'python', got 'jax'"):
         _jit.kernels("keepaway_lite.keepaway.kernels.physics", "jax")
+
+
+LOCKTEST_MODULE = '''
+from keepaway_lite._jit import kernel
+
+
+@kernel
+def triple(x):
+    return 3 * x
+'''
+
+#: A second process: its kernels namespace made, it says so in the marker file, then calls the kernel
+#: and prints the result with the kernel's cache hits and misses (a miss: it compiled the kernel itself).
+LOCKTEST_CHILD = '''
+import sys
+from pathlib import Path
+from keepaway_lite import _jit
+k = _jit.kernels("kl_locktest_kernels", "numba")
+Path(sys.argv[1]).write_text("calling")
+r = k.triple(2)
+print(r, sum(k.triple.stats.cache_hits.values()), sum(k.triple.stats.cache_misses.values()))
+'''
+
+
+def test_a_process_that_needs_a_kernel_another_is_compiling_waits_and_loads_it(tmp_path, monkeypatch):
+    """Processes sharing a cache folder compile one at a time: while this one holds the compile
+    lock (as it does while compiling), a second process that calls the same kernel waits, then
+    loads what this one compiled and saved (a cache hit, no compile of its own)."""
+    import os
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    (tmp_path / "kl_locktest_kernels.py").write_text(LOCKTEST_MODULE)
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(cache))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "KEEPAWAY_NUMBA_CACHE": str(cache),
+           "PYTHONPATH": os.pathsep.join([str(tmp_path), str(root), os.environ.get("PYTHONPATH", "")])}
+    marker = tmp_path / "calling"
+    child_py = tmp_path / "child.py"
+    child_py.write_text(LOCKTEST_CHILD)
+    with _jit.compile_lock():
+        child = subprocess.Popen([sys.executable, str(child_py), str(marker)], env=env,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 120
+            while not marker.exists() and child.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert marker.exists(), f"the second process did not get to its call: {child.communicate()}"
+            time.sleep(1.0)  # without the lock it compiles its own copy now, in a fraction of a second
+            assert child.poll() is None, f"the second process did not wait: {child.communicate()}"
+            assert _jit.kernels("kl_locktest_kernels", "numba").triple(2) == 6  # compiled and saved here
+        except BaseException:
+            child.kill()
+            raise
+    out, err = child.communicate(timeout=120)
+    assert child.returncode == 0, err
+    assert out.split() == ["6", "1", "0"], f"result, cache hits, misses of the second process: {out!r}"
+
+
+def test_the_compile_lock_is_re_entrant_and_gives_up_waiting_after_its_bound(tmp_path, monkeypatch):
+    """Within one thread the lock nests; a process that waited ``wait`` seconds for another's lock
+    goes on without it (as it would with no lock at all) instead of hanging."""
+    import fcntl
+    import time
+
+    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path))
+    with _jit.compile_lock():
+        with _jit.compile_lock(wait=0.0):
+            pass
+    tmp_path.mkdir(exist_ok=True)
+    with open(tmp_path / "compile.lock", "a+b") as other:  # another open file: as another process holds it
+        fcntl.flock(other, fcntl.LOCK_EX)
+        t0 = time.monotonic()
+        with _jit.compile_lock(wait=0.3):
+            waited = time.monotonic() - t0
+        fcntl.flock(other, fcntl.LOCK_UN)
+    assert 0.25 <= waited < 10.0
