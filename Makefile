@@ -7,13 +7,17 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 RUN_STAMP := $(VENV)/.installed-run
 
-.PHONY: run test test-fast test-solutions test-browser site site-fast notebooks bench clean-venv strip notebook-outputs
+.PHONY: run test test-fast test-solutions test-notebooks solutions test-browser site site-fast notebooks bench clean-venv strip notebook-outputs
 
 CHROMIUM  := /usr/bin/chromium
 SOLUTIONS := build/solutions
-NBVAL     := --nbval-lax --nbval-current-env --nbval-cell-timeout=600 -p no:cacheprovider
-# pytest-xdist: one worker per core; --dist loadscope keeps a module (a notebook: its cells in order) on one worker
-XDIST     := -n auto --dist loadscope
+NBVAL     := -q --nbval-lax --nbval-current-env --nbval-cell-timeout=600 -p no:cacheprovider
+# pytest-xdist: one worker per core; --dist loadscope keeps a module (a notebook: its cells in order) on one
+# worker; --no-loadscope-reorder hands the modules out in the order collected (tests/browser's two long
+# halves first, one to each worker; the notebooks last) instead of by their number of tests
+XDIST     := -n auto --dist loadscope --no-loadscope-reorder
+# notebooks at full size (no smoke flag, no CI variable: the kernels inherit pytest's environment)
+FULL_SIZE := env -u CI -u KEEPAWAY_FAST MPLBACKEND=Agg
 
 $(STAMP): environment.txt pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -31,23 +35,33 @@ $(RUN_STAMP): pyproject.toml
 run: $(RUN_STAMP)
 	$(PY) -m keepaway_lite main
 
-## The whole test suite: unit tests and the real-browser test (tests/browser: JupyterLab in
-## Chromium, when /usr/bin/chromium exists), every notebook under nbval at the size it ships at
-## (full size: a shipped output that a fresh run no longer gives fails), and the solutions run.
+## The whole test suite, one pytest run on every core: the unit tests with the real-browser test
+## (tests/browser: every notebook in JupyterLab in Chromium at smoke size, when /usr/bin/chromium
+## exists), then the solutions version of every notebook under nbval at full size, the size they
+## ship at (the same cells with every exercise solved; a self-check that does not pass raises, and
+## a marked output that a fresh run no longer gives fails: the marked outputs are the shipped ones).
 test: $(STAMP)
 	@test -x $(CHROMIUM) || echo "browser test skipped: no Chromium at $(CHROMIUM)"
-	KEEPAWAY_FAST=1 MPLBACKEND=Agg $(PY) -m pytest tests -q -rs -p no:cacheprovider $(XDIST)
-	env -u CI -u KEEPAWAY_FAST MPLBACKEND=Agg $(PY) -m pytest notebooks $(NBVAL) -q $(XDIST)
-	@$(MAKE) --no-print-directory test-solutions
+	@$(MAKE) --no-print-directory solutions
+	$(FULL_SIZE) KEEPAWAY_SOLUTIONS=1 $(PY) -m pytest tests $(SOLUTIONS) -rfEs $(NBVAL) $(XDIST)
 
-## The solutions version of every notebook (python -m keepaway_lite.course.exercises) under nbval, with
-## KEEPAWAY_SOLUTIONS=1 so a self-check that does not pass raises, at full size like the notebooks
-## (their marked outputs are the shipped full-size ones). Built in build/ (ignored), next to a link
-## to data/ so the notebooks' ../data paths hold.
-test-solutions: $(STAMP)
+## The solutions version of every notebook (python -m keepaway_lite.course.exercises: every folded
+## solution made a code cell, one source, so exercise and solution cannot drift), built in build/
+## (ignored), next to a link to data/ so the notebooks' ../data paths hold.
+solutions: $(STAMP)
 	rm -rf $(SOLUTIONS) && mkdir -p $(dir $(SOLUTIONS)) && ln -sfn ../data $(dir $(SOLUTIONS))data
 	$(PY) -m keepaway_lite.course.exercises notebooks/*.ipynb --out $(SOLUTIONS) > /dev/null
-	env -u CI -u KEEPAWAY_FAST KEEPAWAY_SOLUTIONS=1 MPLBACKEND=Agg $(PY) -m pytest $(SOLUTIONS) $(NBVAL) -q $(XDIST)
+
+## The solutions run alone, with KEEPAWAY_SOLUTIONS=1 (a self-check that does not pass raises).
+test-solutions: $(STAMP)
+	@$(MAKE) --no-print-directory solutions
+	$(FULL_SIZE) KEEPAWAY_SOLUTIONS=1 $(PY) -m pytest $(SOLUTIONS) $(NBVAL) $(XDIST)
+
+## The notebooks as they ship (the student's copies, exercises unsolved) under nbval at full size,
+## each marked output compared with the shipped one. Not part of `make test`: the solutions run
+## checks the same marked outputs, and the browser test runs these copies at smoke size.
+test-notebooks: $(STAMP)
+	$(FULL_SIZE) $(PY) -m pytest notebooks $(NBVAL) $(XDIST)
 
 ## The real-browser test alone (skipped, saying so, without /usr/bin/chromium).
 test-browser: $(STAMP)

@@ -55,6 +55,16 @@ def lab() -> Iterator[lab_harness.LabServer]:
         yield server
 
 
+@pytest.fixture(scope="module")
+def lab_page(lab: lab_harness.LabServer, browser: Any) -> Iterator[lab_harness.LabPage]:
+    """One page on the lab for a module's notebooks, opened one after the other (lab_harness.LabPage)."""
+    session = lab_harness.LabPage(browser, lab)
+    try:
+        yield session
+    finally:
+        session.reset()
+
+
 @pytest.fixture()
 def stopwatch(request: pytest.FixtureRequest) -> Iterator[None]:
     t0 = time.monotonic()

@@ -2,7 +2,8 @@
 and test_jupyterlab_second, each half of the notebooks, so pytest-xdist's ``--dist loadscope``
 runs the halves on two workers, each with its own JupyterLab).
 
-For each notebook in notebooks/ (a glob, so new ones are picked up): open it,
+For each notebook in notebooks/ (a glob, so new ones are picked up), in order in one page (the
+first by its address, the next from the file browser once the previous tab is closed): open it,
 Run > Run All Cells at smoke size (KEEPAWAY_FAST=1), wait for an idle kernel,
 then require
 
@@ -11,7 +12,7 @@ then require
 - every widget drew as controls (no text repr such as ``VBox(children=``, no
   "Error displaying widget");
 - moving each slider of a widget changes its output (pressing its Run button
-  after the move, if it has one); a widget with a Run button and no slider
+  right after the move, if it has one); a widget with a Run button and no slider
   changes its output when Run is pressed.
 
 Each module ends by checking that the tracked notebooks are byte-identical afterwards.
@@ -62,11 +63,13 @@ def notebook_problems(path: Path, cells: list[dict], interactions: list[lab_harn
     return problems
 
 
-def run_notebook(path: Path, lab: lab_harness.LabServer, browser) -> None:
-    """Open ``path`` in ``lab``, Run All, exercise its widgets; AssertionError listing every problem."""
-    page = browser.new_page(viewport={"width": 1400, "height": 2200})
+def run_notebook(path: Path, lab_page: lab_harness.LabPage) -> None:
+    """Open ``path`` on ``lab_page`` (after the notebook before it, in the module's one page), Run All,
+    exercise its widgets; AssertionError listing every problem. After any failure the page is
+    dropped, so the next notebook starts on a fresh one."""
+    lab = lab_page.server
     try:
-        lab_harness.open_notebook(page, lab, path.name)
+        page = lab_page.open(path.name)
         lab_harness.run_all_cells(page)
         page.wait_for_timeout(500)
         lab_harness.wait_kernel_idle(page, lab, path.name, RUN_ALL_TIMEOUT)
@@ -74,9 +77,9 @@ def run_notebook(path: Path, lab: lab_harness.LabServer, browser) -> None:
         interactions = lab_harness.exercise_widgets(page, lab, path.name)
         found = notebook_problems(path, cells, interactions)
         assert not found, f"{path.name} in JupyterLab:\n  " + "\n  ".join(found)
-    finally:
-        page.close()
-        lab.shutdown_sessions()
+    except BaseException:
+        lab_page.reset()
+        raise
 
 
 def assert_untouched(before: dict[str, str], checkpoints_before: bool) -> None:

@@ -8,12 +8,17 @@ What is done here, and why (facts checked on the project's machines):
   config, data, runtime, workspaces and settings live in a temporary folder, the
   notebook signature database is in memory, and nothing is ever saved.
 - There is no internet: the news and update checks are off.
-- The kernel inherits the server's environment: ``KEEPAWAY_FAST=1`` (smoke size)
-  and ``MPLBACKEND`` unset, so figures come out through the inline backend.
+- The kernel inherits the server's environment: ``KEEPAWAY_FAST=1`` (smoke size),
+  ``MPLBACKEND`` unset, so figures come out through the inline backend, and
+  ``KEEPAWAY_SOLUTIONS`` unset (``make test``'s run sets it for the solutions build), so
+  a check of an exercise left unsolved says so instead of raising.
 - The browser is ``/usr/bin/chromium`` (Debian's package), launched by
   Playwright for Python with ``--no-sandbox``; ``playwright install`` is never used.
 - Every cell is attached to the page (``windowingMode`` "none"), so the i-th
   ``.jp-Cell`` of the page is the i-th cell of the file.
+- A run of notebooks shares one page (:class:`LabPage`): the first opens by its
+  address, the next ones from the file browser once the previous tab is closed
+  with its changes discarded, so JupyterLab loads once, not once per notebook.
 
 :func:`page_console_errors` is the hook for any other page (an HTML report, a
 course-site page): it opens a ``file://`` or ``http://`` address and returns what
@@ -24,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -112,6 +118,7 @@ def lab_environment(tmp: Path, base: dict[str, str] | None = None) -> dict[str, 
     """The server's (and so the kernel's) environment: smoke size, inline figures, every Jupyter dir in ``tmp``."""
     env = dict(os.environ if base is None else base)
     env.pop("MPLBACKEND", None)
+    env.pop("KEEPAWAY_SOLUTIONS", None)  # the student's copies: an unsolved exercise's check only says so
     env["KEEPAWAY_FAST"] = "1"
     env["PYTHONUNBUFFERED"] = "1"
     for var, sub in (("JUPYTER_CONFIG_DIR", "config"), ("JUPYTER_RUNTIME_DIR", "runtime"),
@@ -275,6 +282,10 @@ def wait_kernel_idle(page: Any, server: LabServer, notebook: str, timeout: float
 def open_notebook(page: Any, server: LabServer, notebook: str, timeout: float = 90.0) -> None:
     """Open ``notebook`` in the lab and wait until its kernel has started and is idle (``timeout`` in s)."""
     page.goto(server.lab_url(notebook), wait_until="domcontentloaded", timeout=int(timeout * 1000))
+    _wait_opened(page, server, notebook, timeout)
+
+
+def _wait_opened(page: Any, server: LabServer, notebook: str, timeout: float) -> None:
     page.wait_for_selector(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook .jp-Cell",
                            timeout=int(timeout * 1000))
     deadline = time.monotonic() + timeout
@@ -283,6 +294,67 @@ def open_notebook(page: Any, server: LabServer, notebook: str, timeout: float = 
             raise TimeoutError(f"{notebook}: no kernel started within {timeout:.0f} s")
         time.sleep(0.25)
     wait_kernel_idle(page, server, notebook, max(1.0, deadline - time.monotonic()))
+
+
+def close_notebook(page: Any, timeout: float = 30.0) -> None:
+    """File > Close Tab on the open notebook, pressing Discard when JupyterLab asks whether to save it
+    (it does after Run All: the outputs changed). Nothing is written to the file. ``timeout`` in s."""
+    panels = page.locator(".jp-NotebookPanel")
+    count = panels.count()
+    page.locator(".lm-MenuBar-item", has_text="File").first.click()
+    page.locator('.lm-Menu-item[data-command="application:close"]').first.click()
+    dialog = page.locator(".jp-Dialog")
+    deadline = time.monotonic() + timeout
+    while panels.count() >= count:
+        if dialog.count():
+            dialog.locator("button", has_text="Discard").first.click()
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"the notebook tab did not close within {timeout:.0f} s")
+        page.wait_for_timeout(100)
+
+
+def open_from_file_browser(page: Any, server: LabServer, notebook: str, timeout: float = 90.0) -> None:
+    """Open ``notebook`` in the lab already shown on ``page`` as a student does, by double-clicking it
+    in the file browser, and wait until its kernel has started and is idle (``timeout`` in s)."""
+    name = page.locator(".jp-DirListing-itemText", has_text=re.compile(f"^{re.escape(notebook)}$"))
+    item = page.locator(".jp-DirListing-item", has=name).first
+    item.wait_for(state="visible", timeout=int(timeout * 1000))
+    item.dblclick()
+    _wait_opened(page, server, notebook, timeout)
+
+
+class LabPage:
+    """One browser page on a lab, opening notebooks one after the other: the first by its address
+    (JupyterLab loads, about 5 s), each next one from the file browser after the previous tab is
+    closed (:func:`close_notebook`), as a student goes through the course. After a failure
+    (:meth:`reset`) the next notebook is opened by its address again, on a page loaded afresh."""
+
+    def __init__(self, browser: Any, server: LabServer) -> None:
+        self.browser, self.server = browser, server
+        self.page: Any = None
+        self.current: str | None = None
+
+    def open(self, notebook: str, timeout: float = 90.0) -> Any:
+        """Open ``notebook`` (the previous one closed, its kernel shut down); returns the page."""
+        if self.page is not None and self.current is not None:
+            close_notebook(self.page)
+            self.server.shutdown_sessions()
+            open_from_file_browser(self.page, self.server, notebook, timeout)
+        else:
+            self.reset()
+            self.page = self.browser.new_page(viewport={"width": 1400, "height": 2200})
+            open_notebook(self.page, self.server, notebook, timeout)
+        self.current = notebook
+        return self.page
+
+    def reset(self) -> None:
+        """Close the page and stop every kernel: the next :meth:`open` starts from a new page."""
+        if self.page is not None:
+            with contextlib.suppress(Exception):
+                self.page.close()
+        self.page, self.current = None, None
+        with contextlib.suppress(OSError):
+            self.server.shutdown_sessions()
 
 
 def run_all_cells(page: Any) -> None:
@@ -300,6 +372,7 @@ _WIDGETS_JS = """
   const outs = Array.from(document.querySelectorAll(
     '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-Cell-outputArea > .jp-OutputArea-child > .jp-OutputArea-output'))
     .filter(o => o.querySelector(':scope > .jupyter-widgets'));
+  document.querySelectorAll('[data-kl-widget]').forEach(o => o.removeAttribute('data-kl-widget'));
   outs.forEach((o, k) => o.setAttribute('data-kl-widget', String(k)));
   return outs.length;
 }
@@ -363,7 +436,8 @@ class Interaction:
 
 
 def exercise_widgets(page: Any, server: LabServer, notebook: str, timeout: float = 60.0) -> list[Interaction]:
-    """Press each widget's Run button, then move each of its sliders one step (pressing Run after, if any).
+    """Press each widget's Run button, then move each of its sliders one step (pressing Run right after
+    the move, if the widget has one: a widget with a Run button answers it, not the slider).
 
     A slider moves with the keyboard (one step right, or left at its maximum)
     on its handle. After each action the widget's output must change within
@@ -389,11 +463,10 @@ def exercise_widgets(page: Any, server: LabServer, notebook: str, timeout: float
             handle.focus()
             handle.press("ArrowLeft" if at_max else "ArrowRight")
             label = f"move slider {j + 1}"
-            changed = _wait_change(page, server, notebook, k, before, timeout)
-            if not changed and has_run:
+            if has_run:
                 label += ", then press Run"
                 run.first.click()
-                changed = _wait_change(page, server, notebook, k, before, timeout)
+            changed = _wait_change(page, server, notebook, k, before, timeout)
             done.append(Interaction(k, label, changed, time.monotonic() - t0))
     return done
 

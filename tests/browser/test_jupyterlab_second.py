@@ -14,8 +14,8 @@ CHECKPOINTS_BEFORE = (lab_harness.NOTEBOOK_DIR / ".ipynb_checkpoints").exists()
 
 
 @pytest.mark.parametrize("path", checks.half(1), ids=lambda p: p.stem)
-def test_notebook_runs_and_its_widgets_answer(path: Path, lab: lab_harness.LabServer, browser, stopwatch) -> None:
-    checks.run_notebook(path, lab, browser)
+def test_notebook_runs_and_its_widgets_answer(path: Path, lab_page: lab_harness.LabPage, stopwatch) -> None:
+    checks.run_notebook(path, lab_page)
 
 
 def test_tracked_notebooks_untouched() -> None:
