@@ -12,10 +12,13 @@ RUN_STAMP := $(VENV)/.installed-run
 CHROMIUM  := /usr/bin/chromium
 SOLUTIONS := build/solutions
 NBVAL     := -q --nbval-lax --nbval-current-env --nbval-cell-timeout=600 -p no:cacheprovider
-# pytest-xdist: one worker per core; --dist loadscope keeps a module (a notebook: its cells in order) on one
-# worker; --no-loadscope-reorder hands the modules out in the order collected (tests/browser's two long
-# halves first, one to each worker; the notebooks last) instead of by their number of tests
-XDIST     := -n auto --dist loadscope --no-loadscope-reorder
+# pytest-xdist: one worker per core and one more (the real-browser test's workers spend much of their time
+# waiting on JupyterLab and Chromium: on 2 cores 3 workers ran `make test` in 3 min 9 s where 2 took 3 min 56 s);
+# --dist loadscope keeps a module (a notebook: its cells in order) on one worker; --no-loadscope-reorder
+# hands the modules out in the order collected (tests/browser's two long halves first; the notebooks
+# last) instead of by their number of tests
+WORKERS   := $(shell $(PYTHON) -c "import os; print((os.cpu_count() or 1) + 1)")
+XDIST     := -n $(WORKERS) --dist loadscope --no-loadscope-reorder
 # notebooks at full size (no smoke flag, no CI variable: the kernels inherit pytest's environment)
 FULL_SIZE := env -u CI -u KEEPAWAY_FAST MPLBACKEND=Agg
 
