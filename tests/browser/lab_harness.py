@@ -305,9 +305,11 @@ def close_notebook(page: Any, timeout: float = 30.0) -> None:
     page.locator('.lm-Menu-item[data-command="application:close"]').first.click()
     dialog = page.locator(".jp-Dialog")
     deadline = time.monotonic() + timeout
+    discarded = False
     while panels.count() >= count:
-        if dialog.count():
+        if not discarded and dialog.count():
             dialog.locator("button", has_text="Discard").first.click()
+            discarded = True
         if time.monotonic() > deadline:
             raise TimeoutError(f"the notebook tab did not close within {timeout:.0f} s")
         page.wait_for_timeout(100)
@@ -437,7 +439,7 @@ class Interaction:
 
 def exercise_widgets(page: Any, server: LabServer, notebook: str, timeout: float = 60.0) -> list[Interaction]:
     """Press each widget's Run button, then move each of its sliders one step (pressing Run right after
-    the move, if the widget has one: a widget with a Run button answers it, not the slider).
+    the move, if the widget has one).
 
     A slider moves with the keyboard (one step right, or left at its maximum)
     on its handle. After each action the widget's output must change within
