@@ -66,6 +66,7 @@ def test_a_process_that_needs_a_kernel_another_is_compiling_waits_and_loads_it(t
     """Processes sharing a cache folder compile one at a time: while this one holds the compile
     lock (as it does while compiling), a second process that calls the same kernel waits, then
     loads what this one compiled and saved (a cache hit, no compile of its own)."""
+    pytest.importorskip("fcntl", reason="the compile lock is an flock (not on Windows)")
     import os
     import subprocess
     import sys
@@ -104,7 +105,7 @@ def test_a_process_that_needs_a_kernel_another_is_compiling_waits_and_loads_it(t
 def test_the_compile_lock_is_re_entrant_and_gives_up_waiting_after_its_bound(tmp_path, monkeypatch):
     """Within one thread the lock nests; a process that waited ``wait`` seconds for another's lock
     goes on without it (as it would with no lock at all) instead of hanging."""
-    import fcntl
+    fcntl = pytest.importorskip("fcntl", reason="the compile lock is an flock (not on Windows)")
     import time
 
     monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path))
