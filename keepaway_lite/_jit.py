@@ -24,12 +24,14 @@ hash of the sources of the module, of every kernel module it depends on and of
 every module of the package they import from (``KEEPAWAY_NUMBA_CACHE`` sets the
 parent folder; by default ``~/.cache/keepaway_lite/numba``).
 
-Processes that share that folder compile one at a time (:func:`compile_lock`): a kernel called
-from Python with argument types this process has not compiled yet is compiled, or loaded from
-the cache, under a lock file in the folder. The first process compiles and saves; one that
-needed the same kernels meanwhile waits, then loads them (a second or two) instead of compiling
-them beside it on the same cores (the two workers of a run, pytest's workers and the notebooks'
-kernels all start cold on a fresh clone).
+Processes that share that folder compile one family of kernels at a time (:func:`compile_lock`):
+a kernel called from Python with argument types this process has not compiled yet is compiled,
+or loaded from the cache, under a lock file of its family in the folder (:func:`lock_family`:
+the Keepaway kernels, which call each other, are one family; the grid world's another). The
+first process compiles and saves; one that needed the same kernels meanwhile waits, then loads
+them (a second or two) instead of compiling them beside it on the same cores (the two workers of
+a run, pytest's workers and the notebooks' kernels all start cold on a fresh clone), while a
+process that needs another family's kernels compiles them at once.
 """
 from __future__ import annotations
 
@@ -188,7 +190,7 @@ def _compile(module: str) -> types.ModuleType:
             if not is_kernel(obj):
                 continue
             if obj.__module__ == twin_name:
-                ns[name] = _under_compile_lock(numba.njit(cache=cacheable)(obj))
+                ns[name] = _under_compile_lock(numba.njit(cache=cacheable)(obj), lock_family(module))
                 _twins[(module, name)] = ns[name]
             else:  # a kernel imported from another kernel module: call its compiled twin
                 ns[name] = _twins[(obj.__module__, obj.__name__)]
@@ -198,13 +200,24 @@ def _compile(module: str) -> types.ModuleType:
     return twin_module
 
 
+def lock_family(module: str) -> str:
+    """The family of the kernel module ``module`` whose compile lock its kernels take: the package
+    when the module lives in a package named ``kernels`` (``keepaway_lite.keepaway.kernels``: its
+    modules call each other's kernels, so one compile goes through them all), else the module."""
+    package = module.rpartition(".")[0]
+    return package if package.rpartition(".")[2] == "kernels" else module
+
+
 @contextlib.contextmanager
-def compile_lock(wait: float | None = None) -> Iterator[None]:
-    """Hold the compile lock of the cache folder (:func:`cache_root`) for the ``with`` block.
+def compile_lock(wait: float | None = None, family: str = "kernels") -> Iterator[None]:
+    """Hold the compile lock of ``family`` (:func:`lock_family`) in the cache folder
+    (:func:`cache_root`) for the ``with`` block.
 
     One thread of one process at a time: the block runs under this module's lock, and under an
-    exclusive ``flock`` of ``compile.lock`` in the folder, which the operating system releases
-    when the process ends, however it ends. Re-entrant within the thread that holds it. After
+    exclusive ``flock`` of ``compile-<family>.lock`` in the folder, which the operating system
+    releases when the process ends, however it ends. Re-entrant within the thread that holds it
+    (a block inside another takes no second file lock, whatever its family: a process holds at
+    most one, so two processes cannot each wait for the other's). After
     ``wait`` seconds (default :data:`COMPILE_LOCK_WAIT`) spent waiting for another process the
     block runs without the file lock, as it would have without one; so it does where there is no
     ``fcntl`` (Windows) or the folder cannot be written."""
@@ -217,7 +230,7 @@ def compile_lock(wait: float | None = None) -> Iterator[None]:
             finally:
                 _lock_depth -= 1
             return
-        with _lock_file(COMPILE_LOCK_WAIT if wait is None else wait):
+        with _lock_file(COMPILE_LOCK_WAIT if wait is None else wait, family):
             _lock_depth += 1
             try:
                 yield
@@ -226,7 +239,7 @@ def compile_lock(wait: float | None = None) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _lock_file(wait: float) -> Iterator[None]:
+def _lock_file(wait: float, family: str) -> Iterator[None]:
     try:
         import fcntl
     except ImportError:  # pragma: no cover - Windows: processes compile side by side
@@ -235,7 +248,7 @@ def _lock_file(wait: float) -> Iterator[None]:
     try:
         root = cache_root()
         root.mkdir(parents=True, exist_ok=True)
-        handle = open(root / "compile.lock", "a+b")
+        handle = open(root / f"compile-{family}.lock", "a+b")  # noqa: SIM115 - the with below closes it
     except OSError:
         yield
         return
@@ -258,13 +271,15 @@ def _lock_file(wait: float) -> Iterator[None]:
                 fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _under_compile_lock(dispatcher: Any) -> Any:
+def _under_compile_lock(dispatcher: Any, family: str) -> Any:
     """``dispatcher`` with its compile-on-call step (Numba looks ``_compile_for_args`` up on the
-    instance when no compiled version matches the arguments) run under :func:`compile_lock`."""
+    instance when no compiled version matches the arguments) run under ``family``'s
+    :func:`compile_lock`. A kernel that calls another is compiled with it through Numba's own
+    ``compile``, which takes no lock: only a call from Python does."""
     compile_for_args = dispatcher._compile_for_args
 
     def locked(*args: Any, **kws: Any) -> Any:
-        with compile_lock():
+        with compile_lock(family=family):
             return compile_for_args(*args, **kws)
 
     dispatcher._compile_for_args = locked
@@ -279,4 +294,4 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
 
 
 __all__ = ["ENGINES", "kernel", "is_kernel", "check_engine", "kernels", "numba_available",
-           "source_hash", "cache_root", "compile_lock", "warm"]
+           "source_hash", "cache_root", "compile_lock", "lock_family", "warm"]

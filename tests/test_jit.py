@@ -83,7 +83,7 @@ def test_a_process_that_needs_a_kernel_another_is_compiling_waits_and_loads_it(t
     marker = tmp_path / "calling"
     child_py = tmp_path / "child.py"
     child_py.write_text(LOCKTEST_CHILD)
-    with _jit.compile_lock():
+    with _jit.compile_lock(family=_jit.lock_family("kl_locktest_kernels")):
         child = subprocess.Popen([sys.executable, str(child_py), str(marker)], env=env,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
@@ -109,14 +109,45 @@ def test_the_compile_lock_is_re_entrant_and_gives_up_waiting_after_its_bound(tmp
     import time
 
     monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path))
-    with _jit.compile_lock():
+    with _jit.compile_lock():  # noqa: SIM117 - one inside the other, on purpose
         with _jit.compile_lock(wait=0.0):
             pass
     tmp_path.mkdir(exist_ok=True)
-    with open(tmp_path / "compile.lock", "a+b") as other:  # another open file: as another process holds it
+    with open(tmp_path / "compile-kernels.lock", "a+b") as other:  # another open file, as another process
         fcntl.flock(other, fcntl.LOCK_EX)
         t0 = time.monotonic()
         with _jit.compile_lock(wait=0.3):
             waited = time.monotonic() - t0
         fcntl.flock(other, fcntl.LOCK_UN)
     assert 0.25 <= waited < 10.0
+
+
+def test_a_process_compiles_another_familys_kernels_while_one_is_being_compiled(tmp_path, monkeypatch):
+    """The lock is per family of kernels: while this process holds the grid world's, a second one
+    that needs a kernel of another module compiles it at once (a miss: no wait, no cache hit)."""
+    pytest.importorskip("fcntl", reason="the compile lock is an flock (not on Windows)")
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "kl_locktest_kernels.py").write_text(LOCKTEST_MODULE)
+    cache = tmp_path / "cache"
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "KEEPAWAY_NUMBA_CACHE": str(cache),
+           "PYTHONPATH": os.pathsep.join([str(tmp_path), str(root), os.environ.get("PYTHONPATH", "")])}
+    (tmp_path / "child.py").write_text(LOCKTEST_CHILD)
+    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(cache))
+    with _jit.compile_lock(wait=0.0, family=_jit.lock_family("keepaway_lite.gridworld_kernels")):
+        out = subprocess.run([sys.executable, str(tmp_path / "child.py"), str(tmp_path / "calling")],
+                             env=env, capture_output=True, text=True, timeout=120, check=False)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["6", "0", "1"], f"result, cache hits, misses: {out.stdout!r}"
+
+
+def test_the_keepaway_kernels_are_one_family_and_the_grid_worlds_another():
+    names = ["keepaway_lite.keepaway.kernels.run", "keepaway_lite.keepaway.kernels.skills",
+             "keepaway_lite.keepaway.kernels.physics"]
+    assert {_jit.lock_family(n) for n in names} == {"keepaway_lite.keepaway.kernels"}
+    assert _jit.lock_family("keepaway_lite.gridworld_kernels") == "keepaway_lite.gridworld_kernels"
+    assert _jit.lock_family("kl_locktest_kernels") == "kl_locktest_kernels"
