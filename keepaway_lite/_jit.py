@@ -220,7 +220,7 @@ def compile_lock(wait: float | None = None, family: str = "kernels") -> Iterator
     most one, so two processes cannot each wait for the other's). After
     ``wait`` seconds (default :data:`COMPILE_LOCK_WAIT`) spent waiting for another process the
     block runs without the file lock, as it would have without one; so it does where there is no
-    ``fcntl`` (Windows) or the folder cannot be written."""
+    ``fcntl`` (Windows), the folder cannot be written or its file system refuses locks."""
     global _lock_depth
     with _lock:
         if _lock_depth:
@@ -264,6 +264,8 @@ def _lock_file(wait: float, family: str) -> Iterator[None]:
                 if time.monotonic() >= deadline:
                     break
                 time.sleep(0.05)
+            except OSError:  # a file system without locks (ENOLCK on some NFS mounts): go on without
+                break
         try:
             yield
         finally:

@@ -151,3 +151,19 @@ def test_the_keepaway_kernels_are_one_family_and_the_grid_worlds_another():
     assert {_jit.lock_family(n) for n in names} == {"keepaway_lite.keepaway.kernels"}
     assert _jit.lock_family("keepaway_lite.gridworld_kernels") == "keepaway_lite.gridworld_kernels"
     assert _jit.lock_family("kl_locktest_kernels") == "kl_locktest_kernels"
+
+
+def test_a_file_system_that_refuses_locks_compiles_without_one(tmp_path, monkeypatch):
+    """Where ``flock`` fails (ENOLCK on an NFS mount without locks), the block runs unlocked."""
+    fcntl = pytest.importorskip("fcntl", reason="the compile lock is an flock (not on Windows)")
+    import errno
+
+    def refuse(handle, op):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path))
+    monkeypatch.setattr(fcntl, "flock", refuse)
+    ran = []
+    with _jit.compile_lock(wait=5.0, family="refused"):
+        ran.append(True)
+    assert ran == [True]
