@@ -43,9 +43,8 @@ run: $(RUN_STAMP)
 ## exists), then the solutions version of every notebook under nbval at full size, the size they
 ## ship at (the same cells with every exercise solved; a self-check that does not pass raises, and
 ## a marked output that a fresh run no longer gives fails: the marked outputs are the shipped ones).
-test: $(STAMP)
+test: $(STAMP) solutions
 	@test -x $(CHROMIUM) || echo "browser test skipped: no Chromium at $(CHROMIUM)"
-	@$(MAKE) --no-print-directory solutions
 	$(FULL_SIZE) KEEPAWAY_SOLUTIONS=1 $(PY) -m pytest tests $(SOLUTIONS) -rfEs $(NBVAL) $(XDIST)
 
 ## The solutions version of every notebook (python -m keepaway_lite.course.exercises: every folded
@@ -56,8 +55,7 @@ solutions: $(STAMP)
 	$(PY) -m keepaway_lite.course.exercises notebooks/*.ipynb --out $(SOLUTIONS) > /dev/null
 
 ## The solutions run alone, with KEEPAWAY_SOLUTIONS=1 (a self-check that does not pass raises).
-test-solutions: $(STAMP)
-	@$(MAKE) --no-print-directory solutions
+test-solutions: $(STAMP) solutions
 	$(FULL_SIZE) KEEPAWAY_SOLUTIONS=1 $(PY) -m pytest $(SOLUTIONS) $(NBVAL) $(XDIST)
 
 ## The notebooks as they ship (the student's copies, exercises unsolved) under nbval at full size,

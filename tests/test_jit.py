@@ -62,29 +62,38 @@ print(r, sum(k.triple.stats.cache_hits.values()), sum(k.triple.stats.cache_misse
 '''
 
 
-def test_a_process_that_needs_a_kernel_another_is_compiling_waits_and_loads_it(tmp_path, monkeypatch):
-    """Processes sharing a cache folder compile one at a time: while this one holds the compile
-    lock (as it does while compiling), a second process that calls the same kernel waits, then
-    loads what this one compiled and saved (a cache hit, no compile of its own)."""
-    pytest.importorskip("fcntl", reason="the compile lock is an flock (not on Windows)")
+def _locktest_child(tmp_path, monkeypatch):
+    """The test kernel module and the second process's script in ``tmp_path``, this process's cache
+    folder set to ``tmp_path/cache``; returns the child's command line (its marker file last) and
+    environment (the same cache folder, the test module and the repository importable)."""
     import os
-    import subprocess
     import sys
-    import time
     from pathlib import Path
 
     (tmp_path / "kl_locktest_kernels.py").write_text(LOCKTEST_MODULE)
+    (tmp_path / "child.py").write_text(LOCKTEST_CHILD)
     cache = tmp_path / "cache"
     monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(cache))
     monkeypatch.syspath_prepend(str(tmp_path))
     root = Path(__file__).resolve().parents[1]
     env = {**os.environ, "KEEPAWAY_NUMBA_CACHE": str(cache),
            "PYTHONPATH": os.pathsep.join([str(tmp_path), str(root), os.environ.get("PYTHONPATH", "")])}
-    marker = tmp_path / "calling"
-    child_py = tmp_path / "child.py"
-    child_py.write_text(LOCKTEST_CHILD)
+    return [sys.executable, str(tmp_path / "child.py"), str(tmp_path / "calling")], env
+
+
+def test_a_process_that_needs_a_kernel_another_is_compiling_waits_and_loads_it(tmp_path, monkeypatch):
+    """Processes sharing a cache folder compile one at a time: while this one holds the compile
+    lock (as it does while compiling), a second process that calls the same kernel waits, then
+    loads what this one compiled and saved (a cache hit, no compile of its own)."""
+    pytest.importorskip("fcntl", reason="the compile lock is an flock (not on Windows)")
+    import subprocess
+    import time
+    from pathlib import Path
+
+    cmd, env = _locktest_child(tmp_path, monkeypatch)
+    marker = Path(cmd[-1])
     with _jit.compile_lock(family=_jit.lock_family("kl_locktest_kernels")):
-        child = subprocess.Popen([sys.executable, str(child_py), str(marker)], env=env,
+        child = subprocess.Popen(cmd, env=env,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             deadline = time.monotonic() + 120
@@ -126,21 +135,11 @@ def test_a_process_compiles_another_familys_kernels_while_one_is_being_compiled(
     """The lock is per family of kernels: while this process holds the grid world's, a second one
     that needs a kernel of another module compiles it at once (a miss: no wait, no cache hit)."""
     pytest.importorskip("fcntl", reason="the compile lock is an flock (not on Windows)")
-    import os
     import subprocess
-    import sys
-    from pathlib import Path
 
-    (tmp_path / "kl_locktest_kernels.py").write_text(LOCKTEST_MODULE)
-    cache = tmp_path / "cache"
-    root = Path(__file__).resolve().parents[1]
-    env = {**os.environ, "KEEPAWAY_NUMBA_CACHE": str(cache),
-           "PYTHONPATH": os.pathsep.join([str(tmp_path), str(root), os.environ.get("PYTHONPATH", "")])}
-    (tmp_path / "child.py").write_text(LOCKTEST_CHILD)
-    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(cache))
+    cmd, env = _locktest_child(tmp_path, monkeypatch)
     with _jit.compile_lock(wait=0.0, family=_jit.lock_family("keepaway_lite.gridworld_kernels")):
-        out = subprocess.run([sys.executable, str(tmp_path / "child.py"), str(tmp_path / "calling")],
-                             env=env, capture_output=True, text=True, timeout=120, check=False)
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120, check=False)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["6", "0", "1"], f"result, cache hits, misses: {out.stdout!r}"
 
