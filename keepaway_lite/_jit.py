@@ -223,14 +223,9 @@ def compile_lock(wait: float | None = None, family: str = "kernels") -> Iterator
     ``fcntl`` (Windows), the folder cannot be written or its file system refuses locks."""
     global _lock_depth
     with _lock:
-        if _lock_depth:
-            _lock_depth += 1
-            try:
-                yield
-            finally:
-                _lock_depth -= 1
-            return
-        with _lock_file(COMPILE_LOCK_WAIT if wait is None else wait, family):
+        outer = contextlib.nullcontext() if _lock_depth else _lock_file(
+            COMPILE_LOCK_WAIT if wait is None else wait, family)
+        with outer:
             _lock_depth += 1
             try:
                 yield

@@ -165,8 +165,13 @@ def test_mapped_team_and_compare(policies_dir):
 
 
 def test_load_results(policies_dir, tmp_path):
-    r = run_results.load_results(policies_dir)
+    # the directory holds one saved trial and no run's done.json: each of seed 0's five trials is
+    # named as not finished, in the warning and in the result
+    with pytest.warns(UserWarning, match=r"5 trial\(s\) disagree with profile 'smoke'"):
+        r = run_results.load_results(policies_dir)
     assert r.seeds == [0] and r.profile.name == "smoke"
+    assert sorted(d.split(":")[0] for d in r.disagreements) == sorted(t.key for t in r.trials)
+    assert all("not finished" in d for d in r.disagreements)
     assert r.baselines["3v2"]["random"] == 7.0
     assert r.trial_dir("3v2", "scratch", 0).is_dir()
     assert {t.key for t in r.trials} >= {"3v2-scratch-s0", "4v3-reuse-s0", "5v4-reuse-s0"}
