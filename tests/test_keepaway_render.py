@@ -147,11 +147,48 @@ def test_save_gif_writes_one_gif_frame_per_frame(tmp_path):
         assert im.n_frames == 3
 
 
-def test_to_jshtml_embeds_every_frame():
+def embedded_frames(text):
+    """The images of a jshtml player, decoded (their lines end in a backslash inside the JS string)."""
+    import base64
+    import io
+    import re
+
+    from PIL import Image
+
+    found = re.findall(r"data:image/png;base64,((?:[A-Za-z0-9+/=]|\\\n)+)", text)
+    return [Image.open(io.BytesIO(base64.b64decode(b.replace("\\\n", "")))) for b in found]
+
+
+def test_to_jshtml_embeds_every_frame_with_a_palette_and_fetches_nothing():
     frames = [make_frame(cycle=k, shift=0.2 * k) for k in range(4)]
-    html = animation.to_jshtml(animation.animate(frames, dpi=30))
-    text = getattr(html, "data", html)
+    anim = animation.animate(frames, dpi=30)
+    html = animation.to_jshtml(anim)
+    text = getattr(html, "data", html)  # IPython's HTML, or the str itself without IPython
     assert "<script" in text and text.count("data:image/png;base64") == len(frames)
+    images = embedded_frames(text)
+    assert len(images) == len(frames)
+    for im in images:  # an adaptive palette of at most JSHTML_COLORS colours, the frame's size
+        assert im.mode == "P" and len(im.getcolors(256)) <= animation.JSHTML_COLORS
+        assert im.size == images[0].size
+    # nothing from the network: no stylesheet, no Font Awesome icon, every button a character
+    assert "://" not in text and "<link" not in text and 'class="fa' not in text
+    for glyph in animation.PLAYER_GLYPHS.values():
+        assert glyph in text
+    # the same animation gives the same bytes; colors=None keeps matplotlib's RGBA frames, larger
+    again = animation.to_jshtml(anim)
+    assert getattr(again, "data", again) == text
+    plain = animation.to_jshtml(anim, colors=None)
+    plain = getattr(plain, "data", plain)
+    assert {im.mode for im in embedded_frames(plain)} == {"RGBA"} and len(plain) > len(text)
+    with pytest.raises(ValueError, match="colors must be"):
+        animation.to_jshtml(anim, colors=1)
+
+
+def test_offline_player_refuses_an_icon_it_does_not_know():
+    html = '<link rel="stylesheet"\nhref="https://maxcdn.example/font-awesome/4.4.0/css/x.css">\n<i class="fa fa-play"></i>'
+    assert animation.offline_player(html) == animation.PLAYER_GLYPHS["fa fa-play"]
+    with pytest.raises(ValueError, match="'fa fa-rocket' has no glyph"):
+        animation.offline_player('<i class="fa fa-rocket"></i>')
 
 
 def test_animate_validates_its_input():

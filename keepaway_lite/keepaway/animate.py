@@ -17,7 +17,9 @@ and moved frame by frame), and like them reading only
 """
 from __future__ import annotations
 
+import base64
 import io
+import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -44,6 +46,23 @@ FRAME_MARGINS = {"left": 0.15, "right": 0.97, "bottom": 0.13, "top": 0.93}
 ANIMATION_DPI = 72
 #: Resolution of the widget's images (dots per inch): a 5 in frame is 500 pixels, shown 1:1.
 WIDGET_DPI = 100
+#: Colours of an embedded animation frame (:func:`to_jshtml`): each frame is stored as a PNG of an
+#: adaptive palette this size, about a third of the bytes of matplotlib's RGBA frames and, for these
+#: flat drawings, not to be told from them.
+JSHTML_COLORS = 64
+#: The player's button icons in matplotlib's template (Font Awesome classes, from a CDN) and the
+#: characters that replace them, so the player needs no network (U+FE0E: drawn as text, not emoji).
+PLAYER_GLYPHS = {
+    "fa fa-minus": "\u2212",
+    "fa fa-fast-backward": "|\u25c0\ufe0e\u25c0\ufe0e",
+    "fa fa-step-backward": "|\u25c0\ufe0e",
+    "fa fa-play fa-flip-horizontal": "\u25c0\ufe0e",
+    "fa fa-pause": "\u275a\u275a",
+    "fa fa-play": "\u25b6\ufe0e",
+    "fa fa-step-forward": "\u25b6\ufe0e|",
+    "fa fa-fast-forward": "\u25b6\ufe0e\u25b6\ufe0e|",
+    "fa fa-plus": "+",
+}
 
 
 # --------------------------------------------------------------------------- recording
@@ -179,22 +198,63 @@ def animate(
     return anim
 
 
-def to_jshtml(anim: FuncAnimation, *, default_mode: str = "once", embed_limit_mb: float = 50.0) -> Any:
+def to_jshtml(anim: FuncAnimation, *, default_mode: str = "once", embed_limit_mb: float = 50.0,
+              colors: int | None = JSHTML_COLORS) -> Any:
     """The animation as an HTML player for a notebook (``IPython.display.HTML``; a str without IPython).
 
-    Uses matplotlib's ``to_jshtml`` (frames embedded as PNG; no ffmpeg needed).
+    Uses matplotlib's ``to_jshtml`` (frames embedded as PNG; no ffmpeg needed), made to work offline:
+    the player's icons are characters (:data:`PLAYER_GLYPHS`) instead of Font Awesome's stylesheet from
+    a CDN, so the page fetches nothing. Each frame is stored with an adaptive palette of ``colors``
+    colours (2 to 256; :data:`JSHTML_COLORS`), ``None`` keeps matplotlib's RGBA frames.
     ``embed_limit_mb`` raises matplotlib's 20 MB cap on the embedded frames.
     """
     import matplotlib as mpl
 
     check_choice("default_mode", default_mode, ("once", "loop", "reflect"))
+    if colors is not None:
+        check_int("colors", colors, 2, 256)
     with mpl.rc_context({"animation.embed_limit": embed_limit_mb}):
         html = anim.to_jshtml(default_mode=default_mode)
+    html = offline_player(html)
+    if colors is not None:
+        html = _FRAME_PNG.sub(lambda m: "data:image/png;base64," + _palette_png(m.group(1), colors), html)
     try:
         from IPython.display import HTML
     except ImportError:  # pragma: no cover
         return html
     return HTML(html)
+
+
+#: A frame in matplotlib's player: base64 PNG in a JavaScript string, its lines ended by "\\" + newline.
+_FRAME_PNG = re.compile(r"data:image/png;base64,((?:[A-Za-z0-9+/=]|\\\n)+)")
+_ICON = re.compile(r'<i class="(fa [^"]+)"></i>')
+_CDN_LINK = re.compile(r'<link rel="stylesheet"\s+href="https://[^"]*font-awesome[^"]*">\s*')
+
+
+def offline_player(html: str) -> str:
+    """matplotlib's jshtml player ``html`` without its one network resource: the Font Awesome
+    stylesheet link dropped and each icon replaced by its :data:`PLAYER_GLYPHS` characters
+    (ValueError for an icon it does not know, so a new matplotlib template is noticed)."""
+
+    def glyph(m: re.Match) -> str:
+        if m.group(1) not in PLAYER_GLYPHS:
+            raise ValueError(f"the player's icon {m.group(1)!r} has no glyph in PLAYER_GLYPHS")
+        return PLAYER_GLYPHS[m.group(1)]
+
+    return _ICON.sub(glyph, _CDN_LINK.sub("", html))
+
+
+def _palette_png(b64: str, colors: int) -> str:
+    """One embedded frame (base64 with the player's line ends) as the base64 of a PNG of an adaptive
+    ``colors``-colour palette (median cut, no dithering: the same frame gives the same bytes)."""
+    from PIL import Image
+
+    with Image.open(io.BytesIO(base64.b64decode(b64.replace("\\\n", "")))) as im:
+        # method 0 median cut, dither 0 none (Image.Quantize / Image.Dither, not in Pillow 8)
+        small = im.convert("RGB").quantize(colors=colors, method=0, dither=0)
+    out = io.BytesIO()
+    small.save(out, format="PNG", optimize=True)
+    return base64.b64encode(out.getvalue()).decode("ascii")
 
 
 def save_gif(
