@@ -184,11 +184,11 @@ def test_to_jshtml_embeds_every_frame_with_a_palette_and_fetches_nothing():
         animation.to_jshtml(anim, colors=1)
 
 
-def test_offline_player_refuses_an_icon_it_does_not_know():
+def test_offline_player_drops_the_stylesheet_and_names_an_icon_it_does_not_know():
     html = '<link rel="stylesheet"\nhref="https://maxcdn.example/font-awesome/4.4.0/css/x.css">\n<i class="fa fa-play"></i>'
     assert animation.offline_player(html) == animation.PLAYER_GLYPHS["fa fa-play"]
-    with pytest.raises(ValueError, match="'fa fa-rocket' has no glyph"):
-        animation.offline_player('<i class="fa fa-rocket"></i>')
+    assert animation.offline_player('<b><i class="fa fa-rocket fa-spin"></i></b>') == "<b>rocket</b>"
+    assert animation.offline_player('<i class="fa fa-rocket"></i>') == "rocket"
 
 
 def test_animate_validates_its_input():

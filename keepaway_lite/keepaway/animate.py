@@ -233,13 +233,12 @@ _CDN_LINK = re.compile(r'<link rel="stylesheet"\s+href="https://[^"]*font-awesom
 
 def offline_player(html: str) -> str:
     """matplotlib's jshtml player ``html`` without its one network resource: the Font Awesome
-    stylesheet link dropped and each icon replaced by its :data:`PLAYER_GLYPHS` characters
-    (ValueError for an icon it does not know, so a new matplotlib template is noticed)."""
+    stylesheet link dropped and each icon replaced by its :data:`PLAYER_GLYPHS` characters. An icon
+    a later matplotlib adds shows as its name (``fa fa-rocket`` as "rocket"), never as an empty
+    button; the tests fail on it, so the table gets its glyph."""
 
     def glyph(m: re.Match) -> str:
-        if m.group(1) not in PLAYER_GLYPHS:
-            raise ValueError(f"the player's icon {m.group(1)!r} has no glyph in PLAYER_GLYPHS")
-        return PLAYER_GLYPHS[m.group(1)]
+        return PLAYER_GLYPHS.get(m.group(1), (m.group(1).split()[1:] or ["?"])[0].removeprefix("fa-"))
 
     return _ICON.sub(glyph, _CDN_LINK.sub("", html))
 
