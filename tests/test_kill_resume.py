@@ -31,9 +31,17 @@ RERUN_SECONDS = 240.0
 """How long the rerun that finishes the run may take."""
 
 
+_DEFAULT_SIGINT = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+                   "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])")
+"""Run the rest of the command line with SIGINT at its default: a process inherits an ignored SIGINT
+(a shell starts its background jobs so, e.g. ``make test &``), and Python then leaves Ctrl-C ignored."""
+
+
 def _command(out: Path, workers: int) -> list[str]:
-    return [sys.executable, "-m", "keepaway_lite", "reproduce", "--profile", "smoke", "--seeds", str(SEEDS),
-            "--workers", str(workers), "--out", str(out), "--baseline-episodes", "2", "--no-progress"]
+    """The run as a terminal starts it in the foreground, whatever this test's own SIGINT is."""
+    return [sys.executable, "-c", _DEFAULT_SIGINT, "-m", "keepaway_lite", "reproduce", "--profile", "smoke",
+            "--seeds", str(SEEDS), "--workers", str(workers), "--out", str(out), "--baseline-episodes", "2",
+            "--no-progress"]
 
 
 def _environment(tmp: Path) -> dict[str, str]:
