@@ -209,8 +209,9 @@ def lock_family(module: str) -> str:
 
 
 @contextlib.contextmanager
-def compile_lock(wait: float | None = None, family: str = "kernels") -> Iterator[None]:
-    """Hold the compile lock of ``family`` (:func:`lock_family`) in the cache folder
+def compile_lock(family: str, wait: float | None = None) -> Iterator[None]:
+    """Hold the compile lock of ``family`` (the name :func:`lock_family` gives a kernel module, as
+    ``compile_lock(lock_family("keepaway_lite.keepaway.kernels.run"))``) in the cache folder
     (:func:`cache_root`) for the ``with`` block.
 
     One thread of one process at a time: the block runs under this module's lock, and under an
@@ -276,7 +277,7 @@ def _under_compile_lock(dispatcher: Any, family: str) -> Any:
     compile_for_args = dispatcher._compile_for_args
 
     def locked(*args: Any, **kws: Any) -> Any:
-        with compile_lock(family=family):
+        with compile_lock(family):
             return compile_for_args(*args, **kws)
 
     dispatcher._compile_for_args = locked

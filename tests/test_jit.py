@@ -92,7 +92,7 @@ def test_a_process_that_needs_a_kernel_another_is_compiling_waits_and_loads_it(t
 
     cmd, env = _locktest_child(tmp_path, monkeypatch)
     marker = Path(cmd[-1])
-    with _jit.compile_lock(family=_jit.lock_family("kl_locktest_kernels")):
+    with _jit.compile_lock(_jit.lock_family("kl_locktest_kernels")):
         child = subprocess.Popen(cmd, env=env,
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
@@ -118,14 +118,14 @@ def test_the_compile_lock_is_re_entrant_and_gives_up_waiting_after_its_bound(tmp
     import time
 
     monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path))
-    with _jit.compile_lock():  # noqa: SIM117 - one inside the other, on purpose
-        with _jit.compile_lock(wait=0.0):
+    with _jit.compile_lock("kernels"):  # noqa: SIM117 - one inside the other, on purpose
+        with _jit.compile_lock("other", wait=0.0):  # nested: no second file lock, whatever the family
             pass
     tmp_path.mkdir(exist_ok=True)
     with open(tmp_path / "compile-kernels.lock", "a+b") as other:  # another open file, as another process
         fcntl.flock(other, fcntl.LOCK_EX)
         t0 = time.monotonic()
-        with _jit.compile_lock(wait=0.3):
+        with _jit.compile_lock("kernels", wait=0.3):
             waited = time.monotonic() - t0
         fcntl.flock(other, fcntl.LOCK_UN)
     assert 0.25 <= waited < 10.0
@@ -138,7 +138,7 @@ def test_a_process_compiles_another_familys_kernels_while_one_is_being_compiled(
     import subprocess
 
     cmd, env = _locktest_child(tmp_path, monkeypatch)
-    with _jit.compile_lock(wait=0.0, family=_jit.lock_family("keepaway_lite.gridworld_kernels")):
+    with _jit.compile_lock(_jit.lock_family("keepaway_lite.gridworld_kernels"), wait=0.0):
         out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120, check=False)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["6", "0", "1"], f"result, cache hits, misses: {out.stdout!r}"
@@ -163,6 +163,6 @@ def test_a_file_system_that_refuses_locks_compiles_without_one(tmp_path, monkeyp
     monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path))
     monkeypatch.setattr(fcntl, "flock", refuse)
     ran = []
-    with _jit.compile_lock(wait=5.0, family="refused"):
+    with _jit.compile_lock("refused", wait=5.0):
         ran.append(True)
     assert ran == [True]
