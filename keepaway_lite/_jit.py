@@ -10,6 +10,9 @@ two ways (the *engine*):
   source is executed a second time into a namespace of its own, every kernel in it is
   wrapped by ``njit``, and every kernel it imported from another kernel module is
   replaced by that module's compiled twin, so compiled kernels call compiled kernels.
+  Only the kernels marked ``@kernel(entry=True)``, the ones the kit calls from Python, are
+  compiled with Numba's wrappers for calls from Python; the others are compiled for calls
+  from kernels alone (a Python call of one still works, through a twin: :func:`kernel`).
 
 ``kernels(module, engine)`` returns the namespace to call: for ``"python"`` the
 module, for ``"numba"`` its compiled twin (made once per process; Numba's on-disk
@@ -45,7 +48,7 @@ import threading
 import time
 import types
 from pathlib import Path
-from typing import Any, Callable, Iterator, TypeVar
+from typing import Any, Callable, Iterator, TypeVar, overload
 
 ENGINES: tuple[str, ...] = ("numba", "python")
 """Choices of ``engine``: compiled by Numba, or the plain Python reference."""
@@ -55,21 +58,41 @@ F = TypeVar("F", bound=Callable[..., Any])
 _lock = threading.RLock()
 _compiled: dict[str, types.ModuleType] = {}
 _twins: dict[tuple[str, str], Any] = {}  # (module, name) of a plain kernel -> its dispatcher
+_python_twins: dict[tuple[str, str], Any] = {}  # (module, name) of a kernel not an entry -> its twin for Python's calls
 _lock_depth = 0  # compile_lock entered and not left in this process (under _lock)
 
 #: Seconds a process waits for another one's compile before it compiles beside it.
 COMPILE_LOCK_WAIT = 600.0
 
 
-def kernel(fn: F) -> F:
-    """Mark ``fn`` as a kernel (it is returned unchanged: in Python it runs as written)."""
-    fn.__keepaway_kernel__ = True  # type: ignore[attr-defined]
-    return fn
+@overload
+def kernel(fn: F, *, entry: bool = False) -> F: ...
+@overload
+def kernel(fn: None = None, *, entry: bool = False) -> Callable[[F], F]: ...
+def kernel(fn: F | None = None, *, entry: bool = False) -> F | Callable[[F], F]:
+    """Mark ``fn`` as a kernel (it is returned unchanged: in Python it runs as written):
+    ``@kernel``, or ``@kernel(entry=True)`` for a kernel that the kit calls from Python.
+
+    Compiled, an entry kernel gets Numba's two wrappers that let Python call it (they unbox
+    every argument); any other kernel is compiled for calls from kernels only, without them,
+    which makes the first compile about a seventh shorter. Python may still call one (a test, a
+    student's cell): the call goes to a twin compiled with the wrappers, made on its first call
+    (:func:`python_twins` lists them), so it is right, only slower the first time."""
+    def mark(f: F) -> F:
+        f.__keepaway_kernel__ = True  # type: ignore[attr-defined]
+        f.__keepaway_entry__ = bool(entry)  # type: ignore[attr-defined]
+        return f
+    return mark if fn is None else mark(fn)
 
 
 def is_kernel(obj: Any) -> bool:
     """Whether ``obj`` is a function marked by :func:`kernel`."""
     return isinstance(obj, types.FunctionType) and getattr(obj, "__keepaway_kernel__", False)
+
+
+def is_entry(obj: Any) -> bool:
+    """Whether ``obj`` is a kernel marked ``@kernel(entry=True)`` (one the kit calls from Python)."""
+    return is_kernel(obj) and getattr(obj, "__keepaway_entry__", False)
 
 
 def check_engine(engine: str) -> str:
@@ -158,8 +181,7 @@ def cache_root() -> Path:
 
 def _compile(module: str) -> types.ModuleType:
     try:
-        import numba
-        from numba.core import config as numba_config
+        import numba  # noqa: F401
     except ImportError:  # pragma: no cover - numba is a dependency
         raise ImportError(
             "engine 'numba' needs the numba package (pip install numba); engine='python' runs "
@@ -182,22 +204,79 @@ def _compile(module: str) -> types.ModuleType:
         cacheable = os.access(cache_dir, os.W_OK)
     except OSError:
         cacheable = False
-    saved = numba_config.CACHE_DIR
-    try:
-        if cacheable:
-            numba_config.CACHE_DIR = str(cache_dir)
-        for name, obj in list(ns.items()):
-            if not is_kernel(obj):
-                continue
-            if obj.__module__ == twin_name:
-                ns[name] = _under_compile_lock(numba.njit(cache=cacheable)(obj), lock_family(module))
-                _twins[(module, name)] = ns[name]
-            else:  # a kernel imported from another kernel module: call its compiled twin
-                ns[name] = _twins[(obj.__module__, obj.__name__)]
-    finally:
-        numba_config.CACHE_DIR = saved
+    family = lock_family(module)
+    for name, obj in list(ns.items()):
+        if not is_kernel(obj):
+            continue
+        if obj.__module__ == twin_name:
+            if is_entry(obj):
+                ns[name] = _under_compile_lock(_njit(obj, cache_dir if cacheable else None), family)
+            else:
+                ns[name] = _inner_kernel(module, obj, family, cache_dir if cacheable else None)
+            _twins[(module, name)] = ns[name]
+        else:  # a kernel imported from another kernel module: call its compiled twin
+            ns[name] = _twins[(obj.__module__, obj.__name__)]
     _compiled[module] = twin_module
     return twin_module
+
+
+def _njit(fn: Callable[..., Any], cache_dir: Path | None, **options: Any) -> Any:
+    """``numba.njit(**options)(fn)``, cached in ``cache_dir`` (None: not cached). Numba reads its
+    cache folder when the dispatcher is made, so the folder is set around that."""
+    import numba
+    from numba.core import config as numba_config
+
+    saved = numba_config.CACHE_DIR
+    try:
+        if cache_dir is not None:
+            numba_config.CACHE_DIR = str(cache_dir)
+        return numba.njit(cache=cache_dir is not None, **options)(fn)
+    finally:
+        numba_config.CACHE_DIR = saved
+
+
+#: Subfolder of a module's cache folder for the twins that Python's calls of inner kernels compile
+#: (they share the inner kernels' file names, so they keep their own index files).
+PYTHON_CALLS = "python-calls"
+
+
+def _inner_kernel(module: str, fn: Callable[..., Any], family: str, cache_dir: Path | None) -> Any:
+    """The dispatcher of a kernel that is not an entry: compiled without Numba's CPython and
+    C-function wrappers, which only a call from Python uses. Numba still makes it an entry point
+    object for each signature, with no function behind it; so none is put in the table Python's
+    calls look in (``add_overload`` keeps the compile result for kernels only), every call from
+    Python reaches ``_compile_for_args``, and that hands back a twin with the wrappers (made on
+    the first such call, cached in :data:`PYTHON_CALLS`), which Numba then calls with the same
+    arguments."""
+    dispatcher = _njit(fn, cache_dir, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
+    def add_overload(cres: Any) -> None:
+        dispatcher.overloads[tuple(cres.signature.args)] = cres
+
+    def for_python(*args: Any, **kws: Any) -> Any:
+        with _lock:
+            twin = _python_twins.get((module, fn.__name__))
+            if twin is None:
+                folder = None if cache_dir is None else cache_dir / PYTHON_CALLS
+                if folder is not None:
+                    try:
+                        folder.mkdir(exist_ok=True)
+                    except OSError:
+                        folder = None
+                twin = _python_twins[(module, fn.__name__)] = _under_compile_lock(_njit(fn, folder), family)
+        return twin
+
+    dispatcher.add_overload = add_overload
+    dispatcher._compile_for_args = for_python
+    return dispatcher
+
+
+def python_twins() -> list[str]:
+    """The kernels (``module.name``) that Python has called in this process although they are
+    not entries (:func:`kernel`), each through a twin compiled for it: empty after the kit's own
+    runs (a test holds it so)."""
+    with _lock:
+        return sorted(f"{m}.{n}" for m, n in _python_twins)
 
 
 def lock_family(module: str) -> str:
@@ -291,5 +370,5 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
         warmup(ns)
 
 
-__all__ = ["ENGINES", "kernel", "is_kernel", "check_engine", "kernels", "numba_available",
+__all__ = ["ENGINES", "kernel", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels", "numba_available",
            "source_hash", "cache_root", "compile_lock", "lock_family", "warm"]

@@ -109,7 +109,7 @@ def choose(q, s, h, choice, p_greedy, library, psi_h, u, pos):
     return uniform_index(u[pos + 2], n_actions), RANDOM, pos + 3
 
 
-@kernel
+@kernel(entry=True)
 def episode_need(horizon):
     """The most uniforms one episode can take: start, PRQ's choice, 3 per decision, 2 per move."""
     return 2 + 5 * horizon
@@ -153,7 +153,7 @@ def episode(q, start, choice, p_greedy, library, psi_h, outcomes, cut_lo, cut_hi
     return ret, total, horizon, pos
 
 
-@kernel
+@kernel(entry=True)
 def learn(q, k, stop, choice, p_greedy, library, psi_h, starts, outcomes, cut_lo, cut_hi, goal, horizon,
           alpha, gamma, return_gamma, u, pos, returns, undiscounted, decisions, sources):
     """Episodes ``k`` .. ``stop - 1`` of one strategy (``choice``; epsilon-greedy reads
@@ -236,7 +236,7 @@ def draw_choice(p, u):
     return n - 1
 
 
-@kernel
+@kernel(entry=True)
 def learn_prq(q, k, stop, library, psi_h, starts, outcomes, cut_lo, cut_hi, goal, horizon, alpha, gamma,
               return_gamma, w, counts, tau, tau_step, u, pos, returns, undiscounted, decisions, sources,
               chosen, probabilities, taus, ws):
@@ -265,7 +265,7 @@ def learn_prq(q, k, stop, library, psi_h, starts, outcomes, cut_lo, cut_hi, goal
     return k, pos, tau
 
 
-@kernel
+@kernel(entry=True)
 def policy_values(actions, states, outcomes, weights, goal, gamma, tol, max_iter):
     """V^Pi of a deterministic policy, as :meth:`keepaway_lite.gridworld.GoalTask.policy_values`
     and in its order of operations: V <- R_Pi + gamma P_Pi V (goal terminal), the 9 outcomes

@@ -35,6 +35,78 @@ def test_the_cache_folder_follows_the_constants_a_kernel_imports(monkeypatch):
     assert _jit.source_hash(module) != before
 
 
+def test_a_kernel_that_is_not_an_entry_is_compiled_without_wrappers_and_python_calls_a_twin():
+    """An inner kernel's dispatcher has no CPython wrapper (a call from Python to its entry point
+    would jump to nothing), so Python's call goes to a twin with one, listed by python_twins; an
+    entry kernel is one dispatcher with the wrappers, for Python and kernels alike."""
+    import numpy as np
+
+    k_py = _jit.kernels("keepaway_lite.keepaway.kernels.physics", "python")
+    k_nb = _jit.kernels("keepaway_lite.keepaway.kernels.physics", "numba")
+    assert not _jit.is_entry(k_py.normalize_angle) and _jit.is_entry(k_py.clear_commands)
+    assert k_nb.normalize_angle.targetoptions["no_cpython_wrapper"] is True
+    assert "no_cpython_wrapper" not in k_nb.clear_commands.targetoptions
+    assert k_nb.normalize_angle(-541.0) == k_py.normalize_angle(-541.0) == 179.0
+    assert k_nb.normalize_angle(3.5) == 3.5  # a second call: through the twin again, not the empty table
+    assert "keepaway_lite.keepaway.kernels.physics.normalize_angle" in _jit.python_twins()
+    assert "keepaway_lite.keepaway.kernels.physics.clear_commands" not in _jit.python_twins()
+    kind, val, acc = np.ones(3, dtype=np.int64), np.ones(3), np.ones(2)
+    k_nb.clear_commands(kind, val, acc)
+    assert not kind.any() and not val.any() and not acc.any()
+    assert "keepaway_lite.keepaway.kernels.physics.clear_commands" not in _jit.python_twins()
+
+
+#: A fresh process plays what the kit plays (a learning run of episodes, from scratch and
+#: reusing; one episode of the kernels' team; one of hand-coded Python agents, cycle by cycle;
+#: Gymnasium's env; the skills' and the features' functions) and prints the inner kernels it
+#: called from Python.
+ENTRY_CHILD = '''
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+from test_run_episodes import twins
+from keepaway_lite import _jit
+from keepaway_lite.envs.gymnasium_env import KeepawayGymEnv
+from keepaway_lite.keepaway import skills
+from keepaway_lite.keepaway.features import keeper_state
+from keepaway_lite.keepaway.policies import make_team
+from keepaway_lite.lab.training import episode_seed
+for task, reuse in (("3v2", False), ("4v3", True)):
+    (env, team), _ = twins(task, reuse=reuse)
+    env.run_episodes(team, [episode_seed(task, 0, k) for k in range(3)])
+    env.reset(seed=1)
+    env.run_episode(team)
+    env.reset(seed=2)
+    env.run_episode(make_team("hand-coded", env.config, np.random.default_rng(0)))
+    skills.pass_lane_counts(env), skills.most_open_keeper(env), skills.marking_point(env, 0)
+keeper_state([[0, 0], [5, 5], [-5, 3]], [[1, 1], [2, -2]], 0)
+gym = KeepawayGymEnv("3v2")
+gym.reset(seed=0)
+for _ in range(20):
+    if gym.step(0)[2]:
+        break
+print(json.dumps(_jit.python_twins()))
+'''
+
+
+def test_the_kits_own_runs_call_only_entry_kernels_from_python(tmp_path):
+    """Every kernel the kit calls from Python is marked an entry: otherwise that call compiles a
+    second copy of the kernel and its callees on first use, and pays a detour on every call."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tests = Path(__file__).resolve().parent
+    (tmp_path / "child.py").write_text(ENTRY_CHILD)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tests.parent), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, str(tmp_path / "child.py"), str(tests)], capture_output=True,
+                         text=True, env=env, timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
 def test_an_unknown_engine_is_a_sentence():
     with pytest.raises(ValueError, match=r"engine must be one of 'numba', 'python', got 'jax'"):
         _jit.kernels("keepaway_lite.keepaway.kernels.physics", "jax")
@@ -44,7 +116,7 @@ LOCKTEST_MODULE = '''
 from keepaway_lite._jit import kernel
 
 
-@kernel
+@kernel(entry=True)
 def triple(x):
     return 3 * x
 '''

@@ -91,7 +91,7 @@ def following_through(S: np.ndarray, E: np.ndarray, i: int) -> bool:
     return E[i, E_LAST_ACTION] > 0 and E[i, E_LAST_CYCLE] == S[S_CYCLE] - 1
 
 
-@kernel
+@kernel(entry=True)
 def observe(P: np.ndarray, S: np.ndarray, E: np.ndarray, pos: np.ndarray, kickable: np.ndarray,
             deciders: np.ndarray, first: np.ndarray, reward: np.ndarray, svec: np.ndarray) -> int:
     """The keepers deciding this cycle, in number order, into ``deciders``; returns how many.
@@ -127,7 +127,7 @@ def observe(P: np.ndarray, S: np.ndarray, E: np.ndarray, pos: np.ndarray, kickab
     return m
 
 
-@kernel
+@kernel(entry=True)
 def act(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray, pos: np.ndarray,
         vel: np.ndarray, ang: np.ndarray, bdist: np.ndarray, kickable: np.ndarray, path: np.ndarray,
         cyc: np.ndarray, targets: np.ndarray, tsort: np.ndarray, actions: np.ndarray,
@@ -178,7 +178,7 @@ def act(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray, pos
     S[S_N_PAIRS] = 0
 
 
-@kernel
+@kernel(entry=True)
 def after(P: np.ndarray, S: np.ndarray, dash_table: np.ndarray, gx: np.ndarray, gy: np.ndarray,
           moved: np.ndarray, pos: np.ndarray, vel: np.ndarray, ang: np.ndarray, xv: np.ndarray,
           contacts: np.ndarray, body_ids: np.ndarray, noise: np.ndarray, bdist: np.ndarray, kickable: np.ndarray, path: np.ndarray,
@@ -223,7 +223,7 @@ def finish(S: np.ndarray, how: int) -> None:
     S[S_PASS_TARGET] = -1
 
 
-@kernel
+@kernel(entry=True)
 def after_and_observe(P: np.ndarray, S: np.ndarray, dash_table: np.ndarray, gx: np.ndarray, gy: np.ndarray,
                       moved: np.ndarray, pos: np.ndarray, vel: np.ndarray, ang: np.ndarray, xv: np.ndarray,
                       contacts: np.ndarray, body_ids: np.ndarray, noise: np.ndarray, bdist: np.ndarray, kickable: np.ndarray,

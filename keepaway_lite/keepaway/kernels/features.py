@@ -13,10 +13,10 @@ import math
 import numpy as np
 
 from keepaway_lite._jit import kernel
-from keepaway_lite.keepaway.kernels.physics import hyp
+from keepaway_lite.keepaway.kernels.physics import hyp, stable_order
 
 
-@kernel
+@kernel(entry=True)
 def teammates_by_distance(pos: np.ndarray, n_keepers: int, holder: int, out: np.ndarray) -> None:
     """The keepers other than ``holder`` by distance to it (ties to the lower number) into
     ``out`` (n_keepers - 1,): action k passes to ``out[k - 1]``."""
@@ -39,7 +39,7 @@ def teammates_by_distance(pos: np.ndarray, n_keepers: int, holder: int, out: np.
         m += 1
 
 
-@kernel
+@kernel(entry=True)
 def keeper_state(pos: np.ndarray, n_keepers: int, n_takers: int, holder: int, out: np.ndarray) -> None:
     """The 1 + 4(N-1) + 2M state variables of keeper ``holder`` (K1) into ``out``."""
     n = n_keepers + n_takers
@@ -53,7 +53,8 @@ def keeper_state(pos: np.ndarray, n_keepers: int, n_takers: int, holder: int, ou
     for i in range(n):
         dist[i] = hyp(pos[i, 0] - hx, pos[i, 1] - hy)
         dirs[i] = math.atan2(pos[i, 1] - hy, pos[i, 0] - hx)
-    ts = np.argsort(dist[n_keepers:n], kind="mergesort") + n_keepers
+    ts = np.empty(n_takers, dtype=np.int64)
+    stable_order(dist, n_keepers, n_takers, ts)
     two_pi = 2.0 * math.pi
     deg = 180.0 / math.pi
     out[0] = hyp(hx, hy)

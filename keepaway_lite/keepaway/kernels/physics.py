@@ -51,6 +51,20 @@ RAD = 180.0 / math.pi
 
 
 @kernel
+def stable_order(values: np.ndarray, first: int, n: int, out: np.ndarray) -> None:
+    """The indices ``first`` to ``first + n - 1`` of ``values`` in increasing order of their
+    values, equal values in index order, into ``out[:n]``: ``first + np.argsort(values[first:first
+    + n], kind="stable")``, by insertion (a handful of players; no NaN)."""
+    for m in range(n):
+        v = values[first + m]
+        k = m
+        while k > 0 and values[out[k - 1]] > v:
+            out[k] = out[k - 1]
+            k -= 1
+        out[k] = first + m
+
+
+@kernel
 def hyp(x: float, y: float) -> float:
     """sqrt(x^2 + y^2): the length of (x, y), rounded the same way in both engines (Python's
     math.hypot and the C library's can differ in the last bit)."""
@@ -78,7 +92,7 @@ def kick_power_rate(P: np.ndarray, dist: float, dir_diff: float) -> float:
     return P[P_KICK_POWER_RATE] * (1.0 - 0.25 * abs(dir_diff) / 180.0 - 0.25 * gap / P[P_KICKABLE_MARGIN])
 
 
-@kernel
+@kernel(entry=True)
 def kick_rate(P: np.ndarray, pos: np.ndarray, ang: np.ndarray, i: int) -> float:
     """Effective kick power rate of player ``i`` now (0 when the ball is not kickable)."""
     n = ang.shape[0]
@@ -91,7 +105,7 @@ def kick_rate(P: np.ndarray, pos: np.ndarray, ang: np.ndarray, i: int) -> float:
     return kick_power_rate(P, d, diff)
 
 
-@kernel
+@kernel(entry=True)
 def dash(P: np.ndarray, cmd_kind: np.ndarray, cmd_val: np.ndarray, i: int, power: float) -> None:
     """Player ``i`` dashes with ``power`` (clipped to +-max_power) along its body this cycle."""
     p = P[P_MAX_POWER]
@@ -99,14 +113,14 @@ def dash(P: np.ndarray, cmd_kind: np.ndarray, cmd_val: np.ndarray, i: int, power
     cmd_val[i] = p if power > p else (-p if power < -p else power)
 
 
-@kernel
+@kernel(entry=True)
 def turn(cmd_kind: np.ndarray, cmd_val: np.ndarray, i: int, moment: float) -> None:
     """Player ``i`` turns by ``moment`` degrees (before inertia and noise) this cycle."""
     cmd_kind[i] = CMD_TURN
     cmd_val[i] = moment
 
 
-@kernel
+@kernel(entry=True)
 def kick(P: np.ndarray, pos: np.ndarray, ang: np.ndarray, kick_acc: np.ndarray, i: int,
          power: float, direction: float) -> bool:
     """Player ``i`` kicks with ``power`` toward ``direction`` degrees relative to its body;
@@ -123,7 +137,7 @@ def kick(P: np.ndarray, pos: np.ndarray, ang: np.ndarray, kick_acc: np.ndarray, 
     return True
 
 
-@kernel
+@kernel(entry=True)
 def clear_commands(cmd_kind: np.ndarray, cmd_val: np.ndarray, kick_acc: np.ndarray) -> None:
     """Forget the commands of the cycle."""
     for i in range(cmd_kind.shape[0]):
@@ -133,7 +147,7 @@ def clear_commands(cmd_kind: np.ndarray, cmd_val: np.ndarray, kick_acc: np.ndarr
     kick_acc[1] = 0.0
 
 
-@kernel
+@kernel(entry=True)
 def velocities_before_step(P: np.ndarray, S: np.ndarray, vel: np.ndarray, ang: np.ndarray,
                            cmd_kind: np.ndarray, cmd_val: np.ndarray, kick_acc: np.ndarray,
                            noise: np.ndarray, vnew: np.ndarray, last_speed: np.ndarray) -> None:
@@ -222,7 +236,7 @@ def body_index(body_ids: np.ndarray, body_id: int) -> int:
     return -1
 
 
-@kernel
+@kernel(entry=True)
 def after_step(P: np.ndarray, S: np.ndarray, moved: np.ndarray, pos: np.ndarray, vel: np.ndarray,
                vnew: np.ndarray, contacts: np.ndarray, body_ids: np.ndarray, noise: np.ndarray) -> int:
     """Steps 5-6, after pymunk moved the bodies to ``moved`` (N + 1, 2): positions into
@@ -259,8 +273,14 @@ def after_step(P: np.ndarray, S: np.ndarray, moved: np.ndarray, pos: np.ndarray,
     S[S_COLLISIONS] = m
     if m == 0:
         return 0
-    # the pairs, each as a < b, sorted and without repeats
-    keys = np.sort(keys[:m])
+    # the pairs, each as a < b, sorted (by insertion: a few contacts) and without repeats
+    for k in range(1, m):
+        key = keys[k]
+        j = k
+        while j > 0 and keys[j - 1] > key:
+            keys[j] = keys[j - 1]
+            j -= 1
+        keys[j] = key
     hit = np.zeros(n + 1, dtype=np.bool_)
     f = P[P_COLLISION_FACTOR]
     j = S[S_NOISE_POS]

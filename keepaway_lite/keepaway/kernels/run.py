@@ -141,7 +141,7 @@ def start_field(P: np.ndarray, S: np.ndarray, E: np.ndarray, start: np.ndarray, 
     S[S_NOISE_POS] = 0
 
 
-@kernel
+@kernel(entry=True)
 def play_run(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray, gx: np.ndarray, gy: np.ndarray,
              pos: np.ndarray, vel: np.ndarray, ang: np.ndarray, bdist: np.ndarray, kickable: np.ndarray,
              path: np.ndarray, cyc: np.ndarray, targets: np.ndarray, tsort: np.ndarray, actions: np.ndarray,

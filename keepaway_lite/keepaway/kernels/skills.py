@@ -82,6 +82,7 @@ from keepaway_lite.keepaway.kernels.physics import (
     kick,
     kick_rate,
     normalize_angle,
+    stable_order,
     turn,
 )
 
@@ -276,7 +277,7 @@ def getopen_targets(P: np.ndarray, pos: np.ndarray, gx: np.ndarray, gy: np.ndarr
         targets[i, 1] = ty
 
 
-@kernel
+@kernel(entry=True)
 def analyse(P: np.ndarray, S: np.ndarray, dash_table: np.ndarray, gx: np.ndarray, gy: np.ndarray,
             pos: np.ndarray, vel: np.ndarray, ang: np.ndarray, bdist: np.ndarray, kickable: np.ndarray,
             path: np.ndarray, cyc: np.ndarray, targets: np.ndarray, tsort: np.ndarray) -> None:
@@ -307,7 +308,8 @@ def analyse(P: np.ndarray, S: np.ndarray, dash_table: np.ndarray, gx: np.ndarray
         fy = by
     else:
         # keepers by distance to the ball (ties to the lower number); each search stops at the best so far
-        order = np.argsort(bdist[:nk], kind="mergesort")
+        order = np.empty(nk, dtype=np.int64)
+        stable_order(bdist, 0, nk, order)
         fastest = -1
         best = h + 2
         for o in range(nk):
@@ -324,9 +326,7 @@ def analyse(P: np.ndarray, S: np.ndarray, dash_table: np.ndarray, gx: np.ndarray
     S[S_KEEPER_HAS_BALL] = has
     getopen_targets(P, pos, gx, gy, fastest, fx, fy, targets)
     # the takers by ball distance (ties to the lower number); the player closest to the ball
-    order_t = np.argsort(bdist[nk:n], kind="mergesort")
-    for k in range(nt):
-        tsort[k] = nk + order_t[k]
+    stable_order(bdist, nk, nt, tsort)
     closest = 0
     for j in range(1, n):
         if bdist[j] < bdist[closest]:
@@ -602,7 +602,7 @@ def pass_ball(P: np.ndarray, S: np.ndarray, pos: np.ndarray, vel: np.ndarray, an
     kick_to(P, pos, vel, ang, kick_acc, i, pos[target, 0], pos[target, 1], P[P_PASS_END_SPEED], bdist[j])
 
 
-@kernel
+@kernel(entry=True)
 def pass_lane_counts(P: np.ndarray, pos: np.ndarray, holder: int, counts: np.ndarray) -> None:
     """Takers in the pass cone from keeper ``holder`` to each keeper (0 for itself)
     (WorldModel::getNrInSetInCone from posFrom = the holder's position)."""
@@ -629,7 +629,7 @@ def pass_lane_counts(P: np.ndarray, pos: np.ndarray, holder: int, counts: np.nda
         counts[k] = cnt
 
 
-@kernel
+@kernel(entry=True)
 def most_open_keeper(P: np.ndarray, pos: np.ndarray, holder: int) -> int:
     """The keeper the marking takers mark (mark_rule): "framework" (markMostOpenOpponent: over
     all keepers in number order, the holder's own empty lane included, the first with the fewest
@@ -648,7 +648,7 @@ def most_open_keeper(P: np.ndarray, pos: np.ndarray, holder: int) -> int:
     return best
 
 
-@kernel
+@kernel(entry=True)
 def marking_point(P: np.ndarray, pos: np.ndarray, keeper: int) -> tuple[float, float]:
     """getMarkingPosition(MARK_BALL): ``mark_distance`` from the keeper, moved by
     ``mark_x_shift`` along x, toward the ball (beyond the ball when it is nearer)."""
