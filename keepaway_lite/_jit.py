@@ -67,8 +67,12 @@ COMPILE_LOCK_WAIT = 600.0
 
 @overload
 def kernel(fn: F, *, entry: bool = False) -> F: ...
+
+
 @overload
 def kernel(fn: None = None, *, entry: bool = False) -> Callable[[F], F]: ...
+
+
 def kernel(fn: F | None = None, *, entry: bool = False) -> F | Callable[[F], F]:
     """Mark ``fn`` as a kernel (it is returned unchanged: in Python it runs as written):
     ``@kernel``, or ``@kernel(entry=True)`` for a kernel that the kit calls from Python.
@@ -266,9 +270,19 @@ def _inner_kernel(module: str, fn: Callable[..., Any], family: str, cache_dir: P
                 twin = _python_twins[(module, fn.__name__)] = _under_compile_lock(_njit(fn, folder), family)
         return twin
 
+    def reduce_ex(protocol: int) -> tuple[Any, tuple[str, str]]:
+        # Numba would rebuild the dispatcher elsewhere without the two methods above
+        return _compiled_kernel, (module, fn.__name__)
+
     dispatcher.add_overload = add_overload
     dispatcher._compile_for_args = for_python
+    dispatcher.__reduce_ex__ = reduce_ex  # pickle and copy look it up on the instance
     return dispatcher
+
+
+def _compiled_kernel(module: str, name: str) -> Any:
+    """The compiled kernel ``name`` of ``module`` (what a pickled inner kernel loads as)."""
+    return getattr(kernels(module, "numba"), name)
 
 
 def python_twins() -> list[str]:
@@ -370,5 +384,5 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
         warmup(ns)
 
 
-__all__ = ["ENGINES", "kernel", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels", "numba_available",
-           "source_hash", "cache_root", "compile_lock", "lock_family", "warm"]
+__all__ = ["ENGINES", "kernel", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels",
+           "numba_available", "source_hash", "cache_root", "compile_lock", "lock_family", "warm"]

@@ -38,7 +38,12 @@ def test_the_cache_folder_follows_the_constants_a_kernel_imports(monkeypatch):
 def test_a_kernel_that_is_not_an_entry_is_compiled_without_wrappers_and_python_calls_a_twin():
     """An inner kernel's dispatcher has no CPython wrapper (a call from Python to its entry point
     would jump to nothing), so Python's call goes to a twin with one, listed by python_twins; an
-    entry kernel is one dispatcher with the wrappers, for Python and kernels alike."""
+    entry kernel is one dispatcher with the wrappers, for Python and kernels alike. A pickled
+    inner kernel loads as the compiled kernel of its name (Numba's own reduction would rebuild it
+    without the detour)."""
+    import copy
+    import pickle
+
     import numpy as np
 
     k_py = _jit.kernels("keepaway_lite.keepaway.kernels.physics", "python")
@@ -50,6 +55,8 @@ def test_a_kernel_that_is_not_an_entry_is_compiled_without_wrappers_and_python_c
     assert k_nb.normalize_angle(3.5) == 3.5  # a second call: through the twin again, not the empty table
     assert "keepaway_lite.keepaway.kernels.physics.normalize_angle" in _jit.python_twins()
     assert "keepaway_lite.keepaway.kernels.physics.clear_commands" not in _jit.python_twins()
+    assert pickle.loads(pickle.dumps(k_nb.normalize_angle)) is k_nb.normalize_angle
+    assert copy.deepcopy(k_nb.normalize_angle) is k_nb.normalize_angle
     kind, val, acc = np.ones(3, dtype=np.int64), np.ones(3), np.ones(2)
     k_nb.clear_commands(kind, val, acc)
     assert not kind.any() and not val.any() and not acc.any()
