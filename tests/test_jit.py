@@ -65,8 +65,8 @@ def test_a_kernel_that_is_not_an_entry_is_compiled_without_wrappers_and_python_c
 
 #: A fresh process plays what the kit plays (a learning run of episodes, from scratch and
 #: reusing; one episode of the kernels' team; one of hand-coded Python agents, cycle by cycle;
-#: Gymnasium's env; the skills' and the features' functions) and prints the inner kernels it
-#: called from Python.
+#: Gymnasium's env; the skills' and the features' functions; the grid world's runs from scratch,
+#: with pi-reuse and with PRQ) and prints the inner kernels it called from Python.
 ENTRY_CHILD = '''
 import json, sys
 sys.path.insert(0, sys.argv[1])
@@ -92,6 +92,12 @@ gym.reset(seed=0)
 for _ in range(20):
     if gym.step(0)[2]:
         break
+from keepaway_lite.course.navigation_demo import learn_library, learn_with_pi_reuse, learn_with_prq
+from keepaway_lite.gridworld import GoalTask, GridWorld
+world, rng = GridWorld(), np.random.default_rng(0)
+library = learn_library(world, [(15, 2)], 20, rng)
+learn_with_pi_reuse(GoalTask(world, (18, 1)), library[0], 20, rng, eval_every=10)
+learn_with_prq(GoalTask(world, (18, 1)), library, 20, rng, eval_every=10)
 print(json.dumps(_jit.python_twins()))
 '''
 
