@@ -115,11 +115,22 @@ def numba_available() -> bool:
     return True
 
 
+def jit_disabled() -> bool:
+    """Whether Numba's own switch ``NUMBA_DISABLE_JIT`` is on: its ``njit`` then hands functions back
+    uncompiled, so :func:`kernels` gives the module itself for either engine (the same episodes)."""
+    try:
+        from numba.core import config
+    except ImportError:
+        return False
+    return bool(config.DISABLE_JIT)
+
+
 def kernels(module: str, engine: str = "numba") -> Any:
     """The kernels of ``module`` (a dotted module name) for ``engine``: the module itself
-    (``"python"``) or its compiled twin (``"numba"``), an object with the same names."""
+    (``"python"``, or any engine under ``NUMBA_DISABLE_JIT``: :func:`jit_disabled`) or its compiled
+    twin (``"numba"``), an object with the same names."""
     check_engine(engine)
-    if engine == "python":
+    if engine == "python" or jit_disabled():
         return importlib.import_module(module)
     with _lock:
         ns = _compiled.get(module)
@@ -385,4 +396,4 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
 
 
 __all__ = ["ENGINES", "kernel", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels",
-           "numba_available", "source_hash", "cache_root", "compile_lock", "lock_family", "warm"]
+           "jit_disabled", "numba_available", "source_hash", "cache_root", "compile_lock", "lock_family", "warm"]

@@ -120,6 +120,44 @@ def test_the_kits_own_runs_call_only_entry_kernels_from_python(tmp_path):
     assert json.loads(out.stdout.strip().splitlines()[-1]) == []
 
 
+#: Under Numba's switch NUMBA_DISABLE_JIT, engine "numba" plays what engine "python" plays.
+DISABLED_CHILD = '''
+import numpy as np
+from keepaway_lite import _jit
+from keepaway_lite.keepaway.config import KeepawayConfig
+from keepaway_lite.keepaway.env import KeepawayEnv
+from keepaway_lite.lab.protocol import LearnParams
+from keepaway_lite.lab.training import episode_seed, make_keepers
+assert _jit.jit_disabled()
+module = "keepaway_lite.keepaway.kernels.run"
+assert _jit.kernels(module, "numba") is _jit.kernels(module, "python")
+runs = []
+for engine in ("numba", "python"):
+    env = KeepawayEnv(KeepawayConfig.for_task("3v2", 25.0, engine=engine), seed=0)
+    team = make_keepers(env, LearnParams(), [], [np.random.default_rng(i) for i in range(3)])
+    runs.append(env.run_episodes(team, [episode_seed("3v2", 0, k) for k in range(2)]))
+assert runs[0] == runs[1] and len(runs[0]) == 2
+print("same")
+'''
+
+
+def test_numbas_switch_that_disables_compiling_runs_the_python_engine(tmp_path):
+    """NUMBA_DISABLE_JIT=1, Numba's debugging switch, makes njit hand back plain functions; the kit
+    then runs its kernels as Python (it had failed on an AttributeError)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "child.py").write_text(DISABLED_CHILD)
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1",
+           "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, str(tmp_path / "child.py")], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert out.returncode == 0 and out.stdout.strip() == "same", out.stderr[-3000:]
+
+
 def test_an_unknown_engine_is_a_sentence():
     with pytest.raises(ValueError, match=r"engine must be one of 'numba', 'python', got 'jax'"):
         _jit.kernels("keepaway_lite.keepaway.kernels.physics", "jax")
