@@ -230,3 +230,21 @@ def test_pymunk_moves_the_bodies_by_their_velocity() -> None:
             x.step()
     np.testing.assert_array_equal(w.pos, twin.pos)
     np.testing.assert_array_equal(w.vel, twin.vel)
+
+
+@pytest.mark.parametrize("engine", ["python", "numba"])
+def test_stable_order_is_numpys_stable_argsort(engine):
+    """kernels.physics.stable_order (the players by distance, ties to the lower number) gives
+    numpy's stable argsort of the slice, offset by its start, on draws with many ties."""
+    from keepaway_lite._jit import kernels
+
+    k = kernels("keepaway_lite.keepaway.kernels.physics", engine)
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        values = rng.integers(0, 4, size=12).astype(float) * 0.5
+        first = int(rng.integers(0, 6))
+        n = int(rng.integers(0, 12 - first + 1))
+        out = np.full(12, -1, dtype=np.int64)
+        k.stable_order(values, first, n, out)
+        np.testing.assert_array_equal(out[:n], first + np.argsort(values[first:first + n], kind="stable"))
+        assert (out[n:] == -1).all()
