@@ -64,6 +64,12 @@ _lock_depth = 0  # compile_lock entered and not left in this process (under _loc
 #: Seconds a process waits for another one's compile before it compiles beside it.
 COMPILE_LOCK_WAIT = 600.0
 
+#: Numba options every kernel is compiled with. ``error_model="numpy"``: a float division (or
+#: modulo) by zero gives inf or nan, as numpy does, where Numba's default ("python") tests the
+#: divisor before every division to raise ZeroDivisionError. The kit's episodes never divide by
+#: zero, so the results are the same; the code is smaller (the first compile shorter) and faster.
+NJIT_OPTIONS: dict[str, Any] = {"error_model": "numpy"}
+
 
 @overload
 def kernel(fn: F, *, entry: bool = False) -> F: ...
@@ -166,7 +172,8 @@ def _package_imports(mod: types.ModuleType) -> list[str]:
 def source_hash(module: str) -> str:
     """SHA-256 (first 16 hex digits) of the sources of ``module``, of every kernel module it
     depends on, transitively, and of every module of the package those import from (the
-    layout's constants), in a fixed order."""
+    layout's constants), in a fixed order; and of this file (how they are compiled:
+    :data:`NJIT_OPTIONS`, the wrappers), which Numba's own cache index does not know."""
     seen: list[str] = []
 
     def walk(name: str) -> None:
@@ -182,6 +189,7 @@ def source_hash(module: str) -> str:
     for name in sorted(seen):
         h.update(name.encode())
         h.update(Path(inspect.getfile(importlib.import_module(name))).read_bytes())
+    h.update(Path(__file__).read_bytes())
     return h.hexdigest()[:16]
 
 
@@ -245,7 +253,7 @@ def _njit(fn: Callable[..., Any], cache_dir: Path | None, **options: Any) -> Any
     try:
         if cache_dir is not None:
             numba_config.CACHE_DIR = str(cache_dir)
-        return numba.njit(cache=cache_dir is not None, **options)(fn)
+        return numba.njit(cache=cache_dir is not None, **NJIT_OPTIONS, **options)(fn)
     finally:
         numba_config.CACHE_DIR = saved
 

@@ -15,21 +15,23 @@ def test_both_engines_run_the_same_kernel():
     assert type(k_nb.hyp).__name__ == "CPUDispatcher" and not hasattr(k_py.hyp, "py_func")
 
 
-def test_the_cache_folder_follows_the_constants_a_kernel_imports(monkeypatch):
-    """A kernel reads the layout's indices as compile-time numbers: an edit of layout.py (no
-    kernel in it) must change the hash that names the compiled cache's folder, or a stale
-    cache would run with the old numbers."""
+@pytest.mark.parametrize("edited", ["keepaway_lite.keepaway.kernels.layout", "keepaway_lite._jit"])
+def test_the_cache_folder_follows_the_constants_a_kernel_imports_and_how_it_is_compiled(monkeypatch, edited):
+    """A kernel reads the layout's indices as compile-time numbers, and _jit.py sets the options it
+    is compiled with (which Numba's cache index does not record): an edit of either file (no kernel
+    in them) must change the hash that names the compiled cache's folder, or a stale cache would
+    run with the old numbers or options."""
+    import importlib
     from pathlib import Path
-
-    import keepaway_lite.keepaway.kernels.layout as layout
 
     module = "keepaway_lite.keepaway.kernels.cycle"
     before = _jit.source_hash(module)
     real = Path.read_bytes
+    path = Path(importlib.import_module(edited).__file__)
 
     def read_bytes(self):
         data = real(self)
-        return data + b"\n# edited\n" if self == Path(layout.__file__) else data
+        return data + b"\n# edited\n" if self == path else data
 
     monkeypatch.setattr(Path, "read_bytes", read_bytes)
     assert _jit.source_hash(module) != before
@@ -156,6 +158,36 @@ def test_numbas_switch_that_disables_compiling_runs_the_python_engine(tmp_path):
     out = subprocess.run([sys.executable, str(tmp_path / "child.py")], capture_output=True, text=True,
                          env=env, timeout=600)
     assert out.returncode == 0 and out.stdout.strip() == "same", out.stderr[-3000:]
+
+
+RATIO_MODULE = '''
+from keepaway_lite._jit import kernel
+
+
+@kernel(entry=True)
+def ratio(a, b):
+    return a / b, a % b
+'''
+
+
+def test_a_compiled_division_by_zero_gives_what_numpy_gives(tmp_path, monkeypatch):
+    """The kernels are compiled with Numba's numpy error model (no test for zero before every
+    division): a float division or modulo by zero is inf or nan, as numpy's is, not a raised
+    ZeroDivisionError (Numba's default)."""
+    import math
+
+    import numpy as np
+
+    (tmp_path / "kl_ratio_kernels.py").write_text(RATIO_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path / "cache"))
+    k = _jit.kernels("kl_ratio_kernels", "numba")
+    assert k.ratio.targetoptions["error_model"] == "numpy"
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = (np.float64(1.5) / np.float64(0.0), np.float64(1.5) % np.float64(0.0))
+    got = k.ratio(1.5, 0.0)
+    assert got[0] == want[0] == math.inf and math.isnan(got[1]) and math.isnan(want[1])
+    assert k.ratio(7.0, 2.0) == (3.5, 1.0)
 
 
 def test_an_unknown_engine_is_a_sentence():
