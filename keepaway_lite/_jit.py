@@ -24,8 +24,9 @@ where the order of floating-point operations is the same).
 Numba's cache knows a file's own source but not the kernels it calls from other
 files, nor the constants it imports; so the cache lives in a folder named after a
 hash of the sources of the module, of every kernel module it depends on and of
-every module of the package they import from (``KEEPAWAY_NUMBA_CACHE`` sets the
-parent folder; by default ``~/.cache/keepaway_lite/numba``).
+every module of the package they import from, and of this file (``KEEPAWAY_NUMBA_CACHE`` sets
+the parent folder; by default ``~/.cache/keepaway_lite/numba``). The folders of other versions
+of a module's kernels are removed once unused for :data:`CACHE_KEEP_DAYS` (:func:`prune_cache`).
 
 Processes that share that folder compile one family of kernels at a time (:func:`compile_lock`):
 a kernel called from Python with argument types this process has not compiled yet is compiled,
@@ -69,6 +70,14 @@ COMPILE_LOCK_WAIT = 600.0
 #: divisor before every division to raise ZeroDivisionError. The kit's episodes never divide by
 #: zero, so the results are the same; the code is smaller (the first compile shorter) and faster.
 NJIT_OPTIONS: dict[str, Any] = {"error_model": "numpy"}
+
+#: Days the compiled cache of another version of a kernel module is kept unused: each edit of the
+#: kernels' sources (or of this file) compiles into a new folder, and a process that compiles the
+#: module removes that module's folders unused for longer (:func:`prune_cache`).
+CACHE_KEEP_DAYS = 30.0
+
+#: The file in a cache folder whose modification time says when a process last used the folder.
+USED_STAMP = "last-used"
 
 
 @overload
@@ -227,6 +236,8 @@ def _compile(module: str) -> types.ModuleType:
         cacheable = os.access(cache_dir, os.W_OK)
     except OSError:
         cacheable = False
+    if cacheable:
+        prune_cache(cache_dir)
     family = lock_family(module)
     for name, obj in list(ns.items()):
         if not is_kernel(obj):
@@ -241,6 +252,41 @@ def _compile(module: str) -> types.ModuleType:
             ns[name] = _twins[(obj.__module__, obj.__name__)]
     _compiled[module] = twin_module
     return twin_module
+
+
+def prune_cache(cache_dir: Path, keep_days: float | None = None) -> list[Path]:
+    """Mark ``cache_dir`` (a module's compiled cache, ``<module>-<hash>`` in :func:`cache_root`) used
+    now, and remove the folders of the same module made by other versions of its kernels (the same
+    name, another hash) that no process has used for ``keep_days`` days (default
+    :data:`CACHE_KEEP_DAYS`): the time of their :data:`USED_STAMP` file, or of the folder where
+    there is none. Returns the folders removed. The cache only saves time, so a folder that cannot
+    be read or removed is left as it is."""
+    import re
+    import shutil
+
+    days = CACHE_KEEP_DAYS if keep_days is None else keep_days
+    try:
+        (cache_dir / USED_STAMP).touch()
+        siblings = list(cache_dir.parent.iterdir())
+    except OSError:
+        return []
+    same_module = re.compile(re.escape(cache_dir.name.rsplit("-", 1)[0]) + "-[0-9a-f]{16}")
+    limit = time.time() - days * 86400.0
+    removed = []
+    for other in siblings:
+        if other == cache_dir or not same_module.fullmatch(other.name):
+            continue
+        try:
+            stamp = other / USED_STAMP
+            used = (stamp if stamp.exists() else other).stat().st_mtime
+            if not other.is_dir() or used >= limit:
+                continue
+        except OSError:
+            continue
+        shutil.rmtree(other, ignore_errors=True)
+        if not other.exists():
+            removed.append(other)
+    return removed
 
 
 def _njit(fn: Callable[..., Any], cache_dir: Path | None, **options: Any) -> Any:
@@ -404,4 +450,4 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
 
 
 __all__ = ["ENGINES", "kernel", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels",
-           "jit_disabled", "numba_available", "source_hash", "cache_root", "compile_lock", "lock_family", "warm"]
+           "jit_disabled", "numba_available", "source_hash", "cache_root", "prune_cache", "compile_lock", "lock_family", "warm"]

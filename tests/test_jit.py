@@ -190,6 +190,50 @@ def test_a_compiled_division_by_zero_gives_what_numpy_gives(tmp_path, monkeypatc
     assert k.ratio(7.0, 2.0) == (3.5, 1.0)
 
 
+def test_a_compile_removes_the_caches_of_other_versions_of_its_module_unused_for_a_month(tmp_path, monkeypatch):
+    """Each edit of the kernels compiles into a new folder; the compile of a module marks its own
+    folder used and removes its module's other folders that nothing used for CACHE_KEEP_DAYS, and
+    only those: a recently used version, another module's folder, and a folder not named as the
+    kit names them stay."""
+    import os
+    import time
+
+    (tmp_path / "kl_prune_kernels.py").write_text(LOCKTEST_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    root = tmp_path / "cache"
+    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(root))
+    month = _jit.CACHE_KEEP_DAYS * 86400.0
+    now = time.time()
+
+    def folder(name, used=None, stamp=True):
+        f = root / name
+        (f / "kernels_0").mkdir(parents=True)
+        (f / "kernels_0" / "x.nbi").write_bytes(b"old")
+        if used is not None:
+            if stamp:
+                (f / _jit.USED_STAMP).touch()
+                os.utime(f / _jit.USED_STAMP, (used, used))
+            os.utime(f, (used, used))
+        return f
+
+    stale = folder("kl_prune_kernels-" + "a" * 16, now - month - 3600)
+    stale_no_stamp = folder("kl_prune_kernels-" + "b" * 16, now - month - 3600, stamp=False)
+    recent = folder("kl_prune_kernels-" + "c" * 16, now - month + 3600)
+    other_module = folder("kl_other_kernels-" + "d" * 16, now - 2 * month)
+    not_ours = folder("kl_prune_kernels-notes", now - 2 * month)
+    k = _jit.kernels("kl_prune_kernels", "numba")
+    assert k.triple(2) == 6
+    own = root / f"kl_prune_kernels-{_jit.source_hash('kl_prune_kernels')}"
+    assert (own / _jit.USED_STAMP).stat().st_mtime >= now - 60
+    assert not stale.exists() and not stale_no_stamp.exists()
+    assert recent.exists() and other_module.exists() and not_ours.exists()
+    # the stamp decides, not the folder's age: a folder pruned from is stamped now and stays, and
+    # with a shorter keep the version not used since (its stamp set back two months) goes
+    os.utime(own / _jit.USED_STAMP, (now - 2 * month, now - 2 * month))
+    assert _jit.prune_cache(recent, keep_days=0.5) == [own]
+    assert recent.exists() and (recent / _jit.USED_STAMP).stat().st_mtime >= now - 60
+
+
 def test_an_unknown_engine_is_a_sentence():
     with pytest.raises(ValueError, match=r"engine must be one of 'numba', 'python', got 'jax'"):
         _jit.kernels("keepaway_lite.keepaway.kernels.physics", "jax")
