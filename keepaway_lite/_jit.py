@@ -81,14 +81,14 @@ USED_STAMP = "last-used"
 
 
 @overload
-def kernel(fn: F, *, entry: bool = False, inline: bool = False) -> F: ...
+def kernel(fn: F, *, entry: bool = False) -> F: ...
 
 
 @overload
-def kernel(fn: None = None, *, entry: bool = False, inline: bool = False) -> Callable[[F], F]: ...
+def kernel(fn: None = None, *, entry: bool = False) -> Callable[[F], F]: ...
 
 
-def kernel(fn: F | None = None, *, entry: bool = False, inline: bool = False) -> F | Callable[[F], F]:
+def kernel(fn: F | None = None, *, entry: bool = False) -> F | Callable[[F], F]:
     """Mark ``fn`` as a kernel (it is returned unchanged: in Python it runs as written):
     ``@kernel``, or ``@kernel(entry=True)`` for a kernel that the kit calls from Python.
 
@@ -96,16 +96,10 @@ def kernel(fn: F | None = None, *, entry: bool = False, inline: bool = False) ->
     every argument); any other kernel is compiled for calls from kernels only, without them,
     which makes the first compile about a seventh shorter. Python may still call one (a test, a
     student's cell): the call goes to a twin compiled with the wrappers, made on its first call
-    (:func:`python_twins` lists them), so it is right, only slower the first time.
-
-    ``inline=True`` is for a thin kernel (a few calls in a row) that a single kernel calls: Numba
-    copies its body into that caller (``inline="always"``) instead of compiling it as a library
-    of its own, which would link, optimise and emit the whole tree of kernels below it once more.
-    A call from Python compiles it as any other kernel."""
+    (:func:`python_twins` lists them), so it is right, only slower the first time."""
     def mark(f: F) -> F:
         f.__keepaway_kernel__ = True  # type: ignore[attr-defined]
         f.__keepaway_entry__ = bool(entry)  # type: ignore[attr-defined]
-        f.__keepaway_inline__ = bool(inline)  # type: ignore[attr-defined]
         return f
     return mark if fn is None else mark(fn)
 
@@ -118,11 +112,6 @@ def is_kernel(obj: Any) -> bool:
 def is_entry(obj: Any) -> bool:
     """Whether ``obj`` is a kernel marked ``@kernel(entry=True)`` (one the kit calls from Python)."""
     return is_kernel(obj) and getattr(obj, "__keepaway_entry__", False)
-
-
-def is_inline(obj: Any) -> bool:
-    """Whether ``obj`` is a kernel marked ``@kernel(inline=True)`` (copied into the kernel that calls it)."""
-    return is_kernel(obj) and getattr(obj, "__keepaway_inline__", False)
 
 
 def check_engine(engine: str) -> str:
@@ -254,11 +243,10 @@ def _compile(module: str) -> types.ModuleType:
         if not is_kernel(obj):
             continue
         if obj.__module__ == twin_name:
-            inline = {"inline": "always"} if is_inline(obj) else {}
             if is_entry(obj):
-                ns[name] = _under_compile_lock(_njit(obj, cache_dir if cacheable else None, **inline), family)
+                ns[name] = _under_compile_lock(_njit(obj, cache_dir if cacheable else None), family)
             else:
-                ns[name] = _inner_kernel(module, obj, family, cache_dir if cacheable else None, **inline)
+                ns[name] = _inner_kernel(module, obj, family, cache_dir if cacheable else None)
             _twins[(module, name)] = ns[name]
         else:  # a kernel imported from another kernel module: call its compiled twin
             ns[name] = _twins[(obj.__module__, obj.__name__)]
@@ -321,7 +309,7 @@ def _njit(fn: Callable[..., Any], cache_dir: Path | None, **options: Any) -> Any
 PYTHON_CALLS = "python-calls"
 
 
-def _inner_kernel(module: str, fn: Callable[..., Any], family: str, cache_dir: Path | None, **options: Any) -> Any:
+def _inner_kernel(module: str, fn: Callable[..., Any], family: str, cache_dir: Path | None) -> Any:
     """The dispatcher of a kernel that is not an entry: compiled without Numba's CPython and
     C-function wrappers, which only a call from Python uses. Numba still makes it an entry point
     object for each signature, with no function behind it; so none is put in the table Python's
@@ -329,7 +317,7 @@ def _inner_kernel(module: str, fn: Callable[..., Any], family: str, cache_dir: P
     Python reaches ``_compile_for_args``, and that hands back a twin with the wrappers (made on
     the first such call, cached in :data:`PYTHON_CALLS`), which Numba then calls with the same
     arguments."""
-    dispatcher = _njit(fn, cache_dir, no_cpython_wrapper=True, no_cfunc_wrapper=True, **options)
+    dispatcher = _njit(fn, cache_dir, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
     def add_overload(cres: Any) -> None:
         dispatcher.overloads[tuple(cres.signature.args)] = cres
@@ -461,5 +449,5 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
         warmup(ns)
 
 
-__all__ = ["ENGINES", "kernel", "is_kernel", "is_entry", "is_inline", "python_twins", "check_engine", "kernels",
+__all__ = ["ENGINES", "kernel", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels",
            "jit_disabled", "numba_available", "source_hash", "cache_root", "prune_cache", "compile_lock", "lock_family", "warm"]

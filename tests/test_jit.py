@@ -234,47 +234,6 @@ def test_a_compile_removes_the_caches_of_other_versions_of_its_module_unused_for
     assert recent.exists() and (recent / _jit.USED_STAMP).stat().st_mtime >= now - 60
 
 
-INLINE_MODULE = '''
-from keepaway_lite._jit import kernel
-
-
-@kernel
-def square(x):
-    return x * x
-
-
-@kernel(entry=True, inline=True)
-def both(x, y):
-    return square(x) + square(y)
-
-
-@kernel(entry=True)
-def outer(x):
-    return both(x, 2.0) + 1.0
-'''
-
-
-def test_an_inline_kernel_is_copied_into_its_caller_and_compiled_alone_only_for_python(tmp_path, monkeypatch):
-    """A kernel marked inline=True is compiled with Numba's inline="always": the kernel that calls it
-    gets a copy of its body, so no version of it is compiled for that call (its callees are); a
-    call from Python compiles it as any kernel. The kit marks its thin wrappers so."""
-    (tmp_path / "kl_inline_kernels.py").write_text(INLINE_MODULE)
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path / "cache"))
-    k = _jit.kernels("kl_inline_kernels", "numba")
-    assert k.both.targetoptions["inline"] == "always" and "inline" not in k.outer.targetoptions
-    assert k.outer(3.0) == 14.0
-    assert len(k.both.overloads) == 0 and len(k.square.overloads) == 1
-    assert k.both(1.0, 2.0) == 5.0 and len(k.both.overloads) == 1
-    import importlib
-
-    for module, name in (("keepaway_lite.keepaway.kernels.cycle", "after_and_observe"),
-                         ("keepaway_lite.keepaway.kernels.learn", "team_decide"),
-                         ("keepaway_lite.keepaway.kernels.learn", "team_end")):
-        assert _jit.is_inline(getattr(importlib.import_module(module), name)) and _jit.is_entry(
-            getattr(importlib.import_module(module), name))
-
-
 def test_an_unknown_engine_is_a_sentence():
     with pytest.raises(ValueError, match=r"engine must be one of 'numba', 'python', got 'jax'"):
         _jit.kernels("keepaway_lite.keepaway.kernels.physics", "jax")

@@ -223,7 +223,7 @@ def finish(S: np.ndarray, how: int) -> None:
     S[S_PASS_TARGET] = -1
 
 
-@kernel(entry=True, inline=True)
+@kernel(entry=True)
 def after_and_observe(P: np.ndarray, S: np.ndarray, dash_table: np.ndarray, gx: np.ndarray, gy: np.ndarray,
                       moved: np.ndarray, pos: np.ndarray, vel: np.ndarray, ang: np.ndarray, xv: np.ndarray,
                       contacts: np.ndarray, body_ids: np.ndarray, noise: np.ndarray, bdist: np.ndarray, kickable: np.ndarray,

@@ -761,7 +761,7 @@ def view3(heap: np.ndarray, row: np.ndarray) -> np.ndarray:
     return heap[o:o + row[1] * row[2] * row[3]].reshape(row[1], row[2], row[3])
 
 
-@kernel(entry=True, inline=True)
+@kernel(entry=True)
 def team_decide(first: np.ndarray, reward: np.ndarray, svec: np.ndarray, deciders: np.ndarray, actions: np.ndarray,
                 reals: np.ndarray, ints: np.ndarray, layout: np.ndarray, mark: np.ndarray, sources: np.ndarray) -> int:
     """:func:`decide` over the team's arrays cut out of ``reals`` and ``ints`` (:data:`VIEWS`)."""
@@ -774,7 +774,7 @@ def team_decide(first: np.ndarray, reward: np.ndarray, svec: np.ndarray, decider
                   view2(reals, layout[V_SCRATCH]))
 
 
-@kernel(entry=True, inline=True)
+@kernel(entry=True)
 def team_end(started: np.ndarray, reward: np.ndarray, reals: np.ndarray, ints: np.ndarray, layout: np.ndarray,
              mark: np.ndarray) -> int:
     """:func:`end` over the team's arrays cut out of ``reals`` and ``ints`` (:data:`VIEWS`)."""
