@@ -36,6 +36,12 @@ first process compiles and saves; one that needed the same kernels meanwhile wai
 them (a second or two) instead of compiling them beside it on the same cores (the two workers of
 a run, pytest's workers and the notebooks' kernels all start cold on a fresh clone), while a
 process that needs another family's kernels compiles them at once.
+
+The first compile of an entry can use two processors (:func:`compile_ahead`): an entry marked
+``@kernel(entry=True, ahead=...)`` names a plain function that lists the kernels it calls, in two
+halves; when the entry is not in the cache, a helper process compiles one half into the cache
+while this process compiles the other, and then the entry links both (``play_run``: the cycle
+here, the team's learning kernels in the helper; the first compile about a third shorter).
 """
 from __future__ import annotations
 
@@ -81,14 +87,14 @@ USED_STAMP = "last-used"
 
 
 @overload
-def kernel(fn: F, *, entry: bool = False) -> F: ...
+def kernel(fn: F, *, entry: bool = False, ahead: str | None = None) -> F: ...
 
 
 @overload
-def kernel(fn: None = None, *, entry: bool = False) -> Callable[[F], F]: ...
+def kernel(fn: None = None, *, entry: bool = False, ahead: str | None = None) -> Callable[[F], F]: ...
 
 
-def kernel(fn: F | None = None, *, entry: bool = False) -> F | Callable[[F], F]:
+def kernel(fn: F | None = None, *, entry: bool = False, ahead: str | None = None) -> F | Callable[[F], F]:
     """Mark ``fn`` as a kernel (it is returned unchanged: in Python it runs as written):
     ``@kernel``, or ``@kernel(entry=True)`` for a kernel that the kit calls from Python.
 
@@ -96,10 +102,19 @@ def kernel(fn: F | None = None, *, entry: bool = False) -> F | Callable[[F], F]:
     every argument); any other kernel is compiled for calls from kernels only, without them,
     which makes the first compile about a seventh shorter. Python may still call one (a test, a
     student's cell): the call goes to a twin compiled with the wrappers, made on its first call
-    (:func:`python_twins` lists them), so it is right, only slower the first time."""
+    (:func:`python_twins` lists them), so it is right, only slower the first time.
+
+    ``ahead`` (an entry only) names a plain function of the same module that, given the entry's
+    arguments, says which kernels it calls with which arguments, in two lists: when the entry is
+    not in the cache, the first list is compiled in this process while a helper process compiles
+    the second into the cache, and only then the entry itself (:func:`compile_ahead`)."""
+    if ahead is not None and not entry:
+        raise ValueError(f"ahead={ahead!r} is for an entry kernel: pass entry=True as well")
+
     def mark(f: F) -> F:
         f.__keepaway_kernel__ = True  # type: ignore[attr-defined]
         f.__keepaway_entry__ = bool(entry)  # type: ignore[attr-defined]
+        f.__keepaway_ahead__ = ahead  # type: ignore[attr-defined]
         return f
     return mark if fn is None else mark(fn)
 
@@ -244,7 +259,9 @@ def _compile(module: str) -> types.ModuleType:
             continue
         if obj.__module__ == twin_name:
             if is_entry(obj):
-                ns[name] = _under_compile_lock(_njit(obj, cache_dir if cacheable else None), family)
+                ahead = getattr(obj, "__keepaway_ahead__", None)
+                ns[name] = _under_compile_lock(_njit(obj, cache_dir if cacheable else None), family,
+                                               ns[ahead] if ahead is not None and cacheable else None)
             else:
                 ns[name] = _inner_kernel(module, obj, family, cache_dir if cacheable else None)
             _twins[(module, name)] = ns[name]
@@ -427,19 +444,127 @@ def _lock_file(wait: float, family: str) -> Iterator[None]:
                 fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _under_compile_lock(dispatcher: Any, family: str) -> Any:
+def _under_compile_lock(dispatcher: Any, family: str, ahead: Callable[..., Any] | None = None) -> Any:
     """``dispatcher`` with its compile-on-call step (Numba looks ``_compile_for_args`` up on the
     instance when no compiled version matches the arguments) run under ``family``'s
-    :func:`compile_lock`. A kernel that calls another is compiled with it through Numba's own
-    ``compile``, which takes no lock: only a call from Python does."""
+    :func:`compile_lock`, after :func:`compile_ahead` when the kernel has an ``ahead`` plan. A
+    kernel that calls another is compiled with it through Numba's own ``compile``, which takes
+    no lock: only a call from Python does."""
     compile_for_args = dispatcher._compile_for_args
 
     def locked(*args: Any, **kws: Any) -> Any:
         with compile_lock(family):
+            if ahead is not None and not kws:
+                compile_ahead(dispatcher, ahead, args)
             return compile_for_args(*args, **kws)
 
     dispatcher._compile_for_args = locked
     return dispatcher
+
+
+#: Set to ``0`` to compile an entry's calls in its own process only (:func:`compile_ahead`).
+COMPILE_AHEAD_VARIABLE = "KEEPAWAY_COMPILE_AHEAD"
+
+#: What the last :func:`compile_ahead` of this process did (empty before one has run): seconds
+#: compiling here (``here_s``) and then waiting for the helper (``wait_s``), the helper's exit
+#: code (``helper``: None when none was started, -1 when it was stopped), and the kernels each
+#: side was given (``here``, ``there``: ``module.name``).
+last_ahead: dict[str, Any] = {}
+
+
+def _processors() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - macOS and Windows have no affinity call
+        return os.cpu_count() or 1
+
+
+def _in_cache(dispatcher: Any, sig: tuple[Any, ...]) -> bool:
+    """Whether Numba's cache of ``dispatcher`` holds a compiled version for the argument types
+    ``sig`` (its index, read without loading the code). True when that cannot be told: the
+    caller then compiles as it would have."""
+    try:
+        cache = dispatcher._cache
+        return cache._index_key(sig, dispatcher.targetctx.codegen()) in cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 - Numba's internals of another version: no compile ahead
+        return True
+
+
+def _name(dispatcher: Any) -> tuple[str, str]:
+    """(module, name) of the compiled kernel ``dispatcher``."""
+    return dispatcher.py_func.__module__.removesuffix(".__numba__"), dispatcher.py_func.__name__
+
+
+def _job(dispatcher: Any, args: tuple[Any, ...]) -> tuple[str, str, tuple[Any, ...]]:
+    """(module, name, argument types) of a call of the compiled kernel ``dispatcher``."""
+    return (*_name(dispatcher), tuple(dispatcher.typeof_pyval(a) for a in args))
+
+
+#: The helper process of :func:`compile_ahead`: the package's folder first on its path, then
+#: :func:`_compile_jobs` over the jobs pickled on its standard input.
+_HELPER = ("import pickle, sys; root, jobs = pickle.load(sys.stdin.buffer); sys.path.insert(0, root); "
+           "from keepaway_lite import _jit; _jit._compile_jobs(jobs)")
+
+
+def compile_ahead(dispatcher: Any, ahead: Callable[..., Any], args: tuple[Any, ...]) -> None:
+    """Before an entry kernel is compiled for ``args``: if its cache does not hold it, compile the
+    kernels it calls in two processes at once (a machine has two cores or more).
+
+    ``ahead(*args)`` returns ``(here, there)``, two lists of ``(kernel, arguments)``: the calls the
+    entry makes, with arguments of the types it passes. A helper process (this Python, the same
+    package, the same cache folder) compiles the calls of ``there`` into Numba's cache while this
+    one compiles those of ``here``; once the helper is done the entry is compiled, and Numba loads
+    the helper's kernels from the cache instead of compiling them again. The compiled code is
+    what one process would have made; a helper that fails or is stopped costs only time (this
+    process compiles what is missing). Without a second core, with ``KEEPAWAY_COMPILE_AHEAD=0``,
+    or when the entry is cached, both lists are left to the entry's own compile."""
+    import pickle
+    import subprocess
+    import tempfile
+
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    if sig in dispatcher.overloads or _in_cache(dispatcher, sig):
+        return
+    if os.environ.get(COMPILE_AHEAD_VARIABLE, "1") == "0" or _processors() < 2 or not sys.executable:
+        return
+    here, there = ahead(*args)
+    jobs = [_job(k, a) for k, a in there]
+    last_ahead.clear()
+    last_ahead.update(here=[".".join(_name(k)) for k, _ in here], there=[f"{m}.{n}" for m, n, _ in jobs],
+                      helper=None, here_s=0.0, wait_s=0.0)
+    root = str(Path(__file__).resolve().parent.parent)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryFile() as errors:
+        try:
+            helper = subprocess.Popen([sys.executable, "-c", _HELPER], stdin=subprocess.PIPE,
+                                      stdout=subprocess.DEVNULL, stderr=errors)
+        except OSError:
+            return
+        try:
+            assert helper.stdin is not None
+            helper.stdin.write(pickle.dumps((root, jobs)))
+            helper.stdin.close()
+            for k, a in here:
+                k.compile(tuple(k.typeof_pyval(x) for x in a))
+            t1 = time.perf_counter()
+            last_ahead["here_s"] = t1 - t0
+            helper.wait(timeout=COMPILE_LOCK_WAIT)
+            last_ahead["wait_s"] = time.perf_counter() - t1
+            last_ahead["helper"] = helper.returncode
+        except (OSError, subprocess.TimeoutExpired):
+            pass
+        finally:
+            if helper.poll() is None:  # this process was interrupted, or the helper hangs
+                helper.kill()
+                helper.wait()
+                last_ahead["helper"] = -1
+
+
+def _compile_jobs(jobs: list[tuple[str, str, tuple[Any, ...]]]) -> None:
+    """The helper process of :func:`compile_ahead`: each kernel compiled for its argument types,
+    into the cache."""
+    for module, name, sig in jobs:
+        getattr(kernels(module, "numba"), name).compile(sig)
 
 
 def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
@@ -450,4 +575,5 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
 
 
 __all__ = ["ENGINES", "kernel", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels",
-           "jit_disabled", "numba_available", "source_hash", "cache_root", "prune_cache", "compile_lock", "lock_family", "warm"]
+           "jit_disabled", "numba_available", "source_hash", "cache_root", "prune_cache", "compile_lock", "lock_family",
+           "compile_ahead", "last_ahead", "warm"]

@@ -365,3 +365,139 @@ def test_a_file_system_that_refuses_locks_compiles_without_one(tmp_path, monkeyp
     with _jit.compile_lock("refused", wait=5.0):
         ran.append(True)
     assert ran == [True]
+
+
+AHEAD_MODULE = '''
+from keepaway_lite._jit import kernel
+
+
+@kernel
+def double(x):
+    return 2 * x
+
+
+@kernel(entry=True)
+def triple(x):
+    return 3 * x
+
+
+def top_calls(x):
+    return [(double, (x,))], [(triple, (x,))]
+
+
+@kernel(entry=True, ahead="top_calls")
+def top(x):
+    return double(x) + triple(x)
+'''
+
+#: Calls ``top`` and prints its result, the helper's exit code and each kernel's cache hits and misses.
+AHEAD_CHILD = '''
+import json
+from keepaway_lite import _jit
+k = _jit.kernels("kl_aheadtest_kernels", "numba")
+r = k.top(2)
+print(json.dumps({"result": r, "helper": _jit.last_ahead.get("helper"), **{
+    name: [sum(getattr(k, name).stats.cache_hits.values()), sum(getattr(k, name).stats.cache_misses.values())]
+    for name in ("top", "double", "triple")}}))
+'''
+
+
+def _ahead_child(tmp_path, cache="cache", **env_extra):
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "kl_aheadtest_kernels.py").write_text(AHEAD_MODULE)
+    (tmp_path / "child.py").write_text(AHEAD_CHILD)
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "KEEPAWAY_NUMBA_CACHE": str(tmp_path / cache), **env_extra,
+           "PYTHONPATH": os.pathsep.join([str(tmp_path), str(root), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, str(tmp_path / "child.py")], capture_output=True, text=True, env=env,
+                         timeout=300, check=False)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_an_entry_with_an_ahead_plan_has_a_helper_process_compile_half_its_calls_into_the_cache(tmp_path):
+    """The first compile of ``top`` (an empty cache): ``double`` is compiled in this process while a
+    helper compiles ``triple`` into the cache, and ``top``'s own compile loads ``triple`` from there
+    (a hit, no miss). The next process loads all from the cache and starts no helper; with
+    KEEPAWAY_COMPILE_AHEAD=0 the first process compiles everything itself, as without a plan."""
+    if _jit._processors() < 2:
+        pytest.skip("the helper process is only started with a second processor")
+    first = _ahead_child(tmp_path)
+    assert first == {"result": 10, "helper": 0, "top": [0, 1], "double": [0, 1], "triple": [1, 0]}
+    again = _ahead_child(tmp_path)
+    assert again == {"result": 10, "helper": None, "top": [1, 0], "double": [0, 0], "triple": [0, 0]}
+    alone = _ahead_child(tmp_path, "alone", KEEPAWAY_COMPILE_AHEAD="0")
+    assert alone == {"result": 10, "helper": None, "top": [0, 1], "double": [0, 1], "triple": [0, 1]}
+
+
+def test_ahead_is_for_entry_kernels_and_says_so():
+    with pytest.raises(ValueError, match=r"ahead='calls' is for an entry kernel: pass entry=True as well"):
+        _jit.kernel(ahead="calls")
+
+
+#: A learning run whose play_run is compiled here (its callees loaded from the cache or compiled,
+#: nothing ahead), then, for each call of play_run_calls' plan: whether play_run asked for it.
+PLAN_CHILD = '''
+import json
+import numpy as np
+from numba.core.caching import NullCache
+from keepaway_lite import _jit
+from keepaway_lite.keepaway.config import KeepawayConfig
+from keepaway_lite.keepaway.env import KeepawayEnv
+from keepaway_lite.lab.protocol import LearnParams
+from keepaway_lite.lab.training import episode_seed, make_keepers
+RUN = "keepaway_lite.keepaway.kernels.run"
+ns = _jit.kernels(RUN, "numba")
+original = ns.play_run
+original._cache = NullCache()  # compiled in this process, whatever the cache holds
+seen = {}
+
+
+class Spy:
+    def __call__(self, *args):
+        if "plan" not in seen:
+            seen["plan"] = ns.play_run_calls(*args)
+        return original(*args)
+
+
+env = KeepawayEnv(KeepawayConfig.for_task("3v2", 25.0), seed=0)
+team = make_keepers(env, LearnParams(), [], [np.random.default_rng(i) for i in range(3)])
+ns.play_run = Spy()
+env.run_episodes(team, [episode_seed("3v2", 0, k) for k in range(3)])
+ns.play_run = original
+plain = _jit.kernels(RUN, "python")
+called = sorted(n for n in plain.play_run.__code__.co_names if _jit.is_kernel(getattr(plain, n, None)))
+rows = []
+for k, args in seen["plan"][0] + seen["plan"][1]:
+    sig = tuple(k.typeof_pyval(a) for a in args)
+    rows.append([k.py_func.__name__, sig in k.overloads, len(k.overloads)])
+print(json.dumps({"called": called, "plan": rows}))
+'''
+
+
+def test_play_runs_plan_names_every_kernel_it_calls_with_the_types_it_passes(tmp_path):
+    """``play_run_calls`` is a second statement of what ``play_run`` calls: if the two drifted apart,
+    the first compile would compile useless versions ahead (slower, still right). Compiled with its
+    plan switched off, ``play_run`` asks each kernel for exactly the version the plan names, and
+    the plan names every kernel ``play_run`` calls."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "child.py").write_text(PLAN_CHILD)
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "KEEPAWAY_COMPILE_AHEAD": "0",
+           "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, str(tmp_path / "child.py")], capture_output=True, text=True, env=env,
+                         timeout=900, check=False)
+    assert out.returncode == 0, out.stderr[-3000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert sorted(name for name, _, _ in got["plan"]) == got["called"]
+    assert all(asked and versions == 1 for _, asked, versions in got["plan"]), got["plan"]

@@ -17,6 +17,7 @@ with an empty cache).
 """
 from __future__ import annotations
 
+import gc
 import os
 import tempfile
 import time
@@ -46,6 +47,7 @@ def plain_pymunk_loop(steps: int = 20000, bodies: int = 10, seed: int = 0) -> fl
         space.add(b, pymunk.Circle(b, 0.3))
         body_list.append(b)
     v = rng.uniform(-0.05, 0.05, (steps % 97 + 97, bodies, 2)).tolist()
+    gc.collect()  # as before the learning runs (learning_speed)
     t0 = time.perf_counter()
     for k in range(steps):
         row = v[k % len(v)]
@@ -75,6 +77,9 @@ def learning_speed(task: str = "3v2", engine: str = "numba", cycles: int = 20000
     env.run_episodes(team, [episode_seed(cfg.task, seed, 0)])
     warm = time.perf_counter() - t0
     n = episodes = 0
+    # What importing and compiling left is collected first: else a full collection of it (0.1 s after
+    # loading the kernels, 0.2 s after compiling them) falls inside some of the short timings.
+    gc.collect()
     t0 = time.perf_counter()
     while n < cycles:  # the episodes' seeds are drawn inside the timing, as a trial draws them
         first = 1 + episodes  # episode 0 was the warm-up
@@ -98,10 +103,15 @@ def suite(cycles: int = 20000, python_cycles: int = 2000, tasks: tuple[str, ...]
     at the end, and the ratios are over the median of those runs (their spread is reported)."""
     if cold:
         os.environ["KEEPAWAY_NUMBA_CACHE"] = tempfile.mkdtemp(prefix="keepaway-numba-")
+    from keepaway_lite import _jit
+
     rows = []
     plains = []
+    ahead: dict[str, Any] = {}
     for task in tasks:
         nb = learning_speed(task, "numba", cycles, seed)
+        if cold and not ahead:
+            ahead = dict(_jit.last_ahead)  # the first compile: in two processes?
         plains.append(plain_pymunk_loop(cycles))  # right after the compiled run, on a warm machine
         py = learning_speed(task, "python", python_cycles, seed)
         rows.append({"task": task, "numba": nb, "python": py})
@@ -112,7 +122,8 @@ def suite(cycles: int = 20000, python_cycles: int = 2000, tasks: tuple[str, ...]
         r["ratio_python_to_plain"] = r["python"]["cycles_per_second"] / plain
         r["speedup"] = r["numba"]["cycles_per_second"] / r["python"]["cycles_per_second"]
         r["target_ratio"] = TARGET_RATIOS.get(r["task"])
-    return {"plain_pymunk_steps_per_second": plain, "plain_runs": plains, "rows": rows, "cold_cache": cold}
+    return {"plain_pymunk_steps_per_second": plain, "plain_runs": plains, "rows": rows, "cold_cache": cold,
+            "compiled_ahead": ahead}
 
 
 def suite_table(result: dict[str, Any]) -> str:
@@ -130,4 +141,10 @@ def suite_table(result: dict[str, Any]) -> str:
         lines.append(f"| {r['task']} | {nb['cycles_per_second']:,.0f} | {py['cycles_per_second']:,.0f} | "
                      f"{r['ratio_numba_to_plain']:.2f} | {target} | {r['speedup']:.1f} | "
                      f"{nb['first_episode_s']:.1f} |")
+    ahead = result.get("compiled_ahead")
+    if ahead:
+        team = ", ".join(n.rsplit(".", 1)[1] for n in ahead["there"])
+        lines += ["", (f"the first compile in two processes: {ahead['here_s']:.1f} s of the cycle's kernels here while "
+                       f"a helper compiled the team's ({team}), then {ahead['wait_s']:.1f} s waiting for it (its exit "
+                       f"code {ahead['helper']})")]
     return "\n".join(lines)

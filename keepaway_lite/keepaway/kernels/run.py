@@ -27,6 +27,10 @@ ended, every keeper's decisions and whether it started (decided at least once).
 """
 from __future__ import annotations
 
+import inspect
+import types
+from typing import Any
+
 import numpy as np
 
 from keepaway_lite._jit import kernel
@@ -141,7 +145,7 @@ def start_field(P: np.ndarray, S: np.ndarray, E: np.ndarray, start: np.ndarray, 
     S[S_NOISE_POS] = 0
 
 
-@kernel(entry=True)
+@kernel(entry=True, ahead="play_run_calls")
 def play_run(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray, gx: np.ndarray, gy: np.ndarray,
              pos: np.ndarray, vel: np.ndarray, ang: np.ndarray, bdist: np.ndarray, kickable: np.ndarray,
              path: np.ndarray, cyc: np.ndarray, targets: np.ndarray, tsort: np.ndarray, actions: np.ndarray,
@@ -250,3 +254,39 @@ def play_run(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray
             return RUN_OVER
         run[RUN_EPISODE] = e + 1
         run[RUN_PHASE] = RUN_SETUP
+
+
+def play_run_calls(*args: Any) -> tuple[list[tuple[Any, tuple[Any, ...]]], list[tuple[Any, tuple[Any, ...]]]]:
+    """The kernels :func:`play_run` calls, each with arguments of the types it passes, given
+    ``play_run``'s own arguments: the cycle's (compiled in the calling process) and the team's (in a
+    helper process at the same time), for the first compile (:func:`keepaway_lite._jit.compile_ahead`).
+    Not a kernel: plain Python, run once, before ``play_run`` is compiled."""
+    a = types.SimpleNamespace(**dict(zip(PLAY_RUN_PARAMETERS, args)))
+    nk = int(a.P[P_N_KEEPERS])
+    started = np.zeros(nk, dtype=np.bool_)
+    ends = np.zeros(nk)
+    row = np.zeros(a.raw.shape[1])  # raw[e]
+    cycle = [
+        (start_field, (a.P, a.S, a.E, a.start, row, a.pos, a.vel, a.ang, a.xv, a.noise, a.cmd_kind, a.cmd_val,
+                       a.kick_acc)),
+        (analyse, (a.P, a.S, a.dash_table, a.gx, a.gy, a.pos, a.vel, a.ang, a.bdist, a.kickable, a.path, a.cyc,
+                   a.targets, a.tsort)),
+        (observe, (a.P, a.S, a.E, a.pos, a.kickable, a.deciders, a.first, a.reward, a.svec)),
+        (act, (a.P, a.S, a.E, a.dash_table, a.pos, a.vel, a.ang, a.bdist, a.kickable, a.path, a.cyc, a.targets,
+               a.tsort, a.actions, a.cmd_kind, a.cmd_val, a.kick_acc, a.noise, a.xv, a.last_speed)),
+        (after_and_observe, (a.P, a.S, a.dash_table, a.gx, a.gy, a.moved, a.pos, a.vel, a.ang, a.xv, a.contacts,
+                             a.body_ids, a.noise, a.bdist, a.kickable, a.path, a.cyc, a.targets, a.tsort, a.E,
+                             a.deciders, a.first, a.reward, a.svec)),
+    ]
+    team = [
+        (team_decide, (a.first, a.reward, a.svec, a.deciders, a.actions, a.reals, a.ints, a.layout, a.mark,
+                       a.sources)),
+        (team_end, (started, ends, a.reals, a.ints, a.layout, a.mark)),
+        (team_record, (a.run[RUN_EPISODE], started, a.reals, a.ints, a.layout, a.sources,
+                       a.run[RUN_SRC:RUN_SRC + 1], a.rec_f, a.rec_i, a.rec_p, a.rec_w, a.rec_src)),
+    ]
+    return cycle, team
+
+
+PLAY_RUN_PARAMETERS = tuple(inspect.signature(play_run).parameters)
+"""The names of :func:`play_run`'s parameters, in order (:func:`play_run_calls` reads its arguments by them)."""
