@@ -42,6 +42,11 @@ The first compile of an entry can use two processors (:func:`compile_ahead`): an
 halves; when the entry is not in the cache, a helper process compiles one half into the cache
 while this process compiles the other, and then the entry links both (``play_run``: the cycle
 here, the team's learning kernels in the helper; the first compile about a third shorter).
+
+Why one module: marking a kernel, making a module's compiled twin, naming its cache folder, the
+compile lock and the helper of a first compile are one path, from a module of plain functions to
+compiled code that other processes reuse; each step reads the tables the others keep (the twins,
+the cache folder, the lock's depth).
 """
 from __future__ import annotations
 
