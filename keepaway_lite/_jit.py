@@ -532,14 +532,17 @@ def compile_ahead(dispatcher: Any, ahead: Callable[..., Any], args: tuple[Any, .
         return
     if os.environ.get(COMPILE_AHEAD_VARIABLE, "1") == "0" or _processors() < 2 or not sys.executable:
         return
-    here, there = ahead(*args)
-    jobs = [_job(k, a) for k, a in there]
+    try:
+        here, there = ahead(*args)
+        jobs = [_job(k, a) for k, a in there]
+    except Exception:  # noqa: BLE001 - a plan that does not fit the arguments: the entry compiles alone
+        return
     last_ahead.clear()
     last_ahead.update(here=[".".join(_name(k)) for k, _ in here], there=[f"{m}.{n}" for m, n, _ in jobs],
                       helper=None, here_s=0.0, wait_s=0.0)
     root = str(Path(__file__).resolve().parent.parent)
     t0 = time.perf_counter()
-    with tempfile.TemporaryFile() as errors:
+    with tempfile.TemporaryFile() as errors, _saves_deferred():
         try:
             helper = subprocess.Popen([sys.executable, "-c", _HELPER], stdin=subprocess.PIPE,
                                       stdout=subprocess.DEVNULL, stderr=errors)
@@ -563,6 +566,41 @@ def compile_ahead(dispatcher: Any, ahead: Callable[..., Any], args: tuple[Any, .
                 helper.kill()
                 helper.wait()
                 last_ahead["helper"] = -1
+
+
+class _DeferredSaves:
+    """A dispatcher's Numba cache that keeps the versions it is asked to save until :meth:`flush`."""
+
+    def __init__(self, cache: Any) -> None:
+        self.cache = cache
+        self.saves: list[tuple[Any, Any]] = []
+
+    def save_overload(self, sig: Any, data: Any) -> None:
+        self.saves.append((sig, data))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.cache, name)
+
+
+@contextlib.contextmanager
+def _saves_deferred() -> Iterator[None]:
+    """While the helper of :func:`compile_ahead` writes to the cache, this process only reads it:
+    Numba updates a kernel's cache index by reading it, adding an entry and writing it back, so two
+    processes saving versions of one kernel at once (a kernel both halves call) could each number
+    its file 1 and leave the index naming the other's code. What this process compiles meanwhile
+    is saved when the block ends, after the helper."""
+    with _lock:
+        held = [(d, d._cache) for d in _twins.values() if not isinstance(d._cache, _DeferredSaves)]
+        for d, cache in held:
+            d._cache = _DeferredSaves(cache)
+    try:
+        yield
+    finally:
+        with _lock:
+            for d, cache in held:
+                deferred, d._cache = d._cache, cache
+                for sig, data in deferred.saves:
+                    cache.save_overload(sig, data)
 
 
 def _compile_jobs(jobs: list[tuple[str, str, tuple[Any, ...]]]) -> None:

@@ -501,3 +501,23 @@ def test_play_runs_plan_names_every_kernel_it_calls_with_the_types_it_passes(tmp
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert sorted(name for name, _, _ in got["plan"]) == got["called"]
     assert all(asked and versions == 1 for _, asked, versions in got["plan"]), got["plan"]
+
+
+def test_while_a_helper_compiles_this_process_saves_what_it_compiles_only_afterwards(tmp_path, monkeypatch):
+    """Numba updates a kernel's cache index by reading, adding and writing it back, so two processes
+    saving versions of one kernel at once could leave the index naming the other's code: during the
+    helper's work this process's compiles go into its cache only at the end, and then they do."""
+    import sys
+
+    (tmp_path / "kl_deferred_kernels.py").write_text(LOCKTEST_MODULE)
+    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path / "cache"))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        k = _jit.kernels("kl_deferred_kernels", "numba")
+        with _jit._saves_deferred():
+            assert k.triple(2) == 6
+            assert not list((tmp_path / "cache").rglob("*.nbi")), "saved while the helper could be writing"
+        assert len(list((tmp_path / "cache").rglob("*.nbi"))) == 1  # triple's index, with its version
+        assert not isinstance(k.triple._cache, _jit._DeferredSaves)
+    finally:
+        sys.modules.pop("kl_deferred_kernels", None)
