@@ -569,7 +569,8 @@ def compile_ahead(dispatcher: Any, ahead: Callable[..., Any], args: tuple[Any, .
 
 
 class _DeferredSaves:
-    """A dispatcher's Numba cache that keeps the versions it is asked to save until :meth:`flush`."""
+    """A dispatcher's Numba cache that keeps the versions it is asked to save (:func:`_saves_deferred`
+    saves them at its end) and reads as the cache it stands for."""
 
     def __init__(self, cache: Any) -> None:
         self.cache = cache
