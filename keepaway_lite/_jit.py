@@ -525,7 +525,6 @@ def compile_ahead(dispatcher: Any, ahead: Callable[..., Any], args: tuple[Any, .
     or when the entry is cached, both lists are left to the entry's own compile."""
     import pickle
     import subprocess
-    import tempfile
 
     sig = tuple(dispatcher.typeof_pyval(a) for a in args)
     if sig in dispatcher.overloads or _in_cache(dispatcher, sig):
@@ -542,11 +541,11 @@ def compile_ahead(dispatcher: Any, ahead: Callable[..., Any], args: tuple[Any, .
                       helper=None, here_s=0.0, wait_s=0.0)
     root = str(Path(__file__).resolve().parent.parent)
     t0 = time.perf_counter()
-    with tempfile.TemporaryFile() as errors, _saves_deferred():
+    with _saves_deferred():
         try:
             helper = subprocess.Popen([sys.executable, "-c", _HELPER], stdin=subprocess.PIPE,
-                                      stdout=subprocess.DEVNULL, stderr=errors)
-        except OSError:
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        except (OSError, ValueError):  # no process to be had: the entry compiles alone
             return
         try:
             assert helper.stdin is not None

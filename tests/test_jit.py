@@ -521,3 +521,28 @@ def test_while_a_helper_compiles_this_process_saves_what_it_compiles_only_afterw
         assert not isinstance(k.triple._cache, _jit._DeferredSaves)
     finally:
         sys.modules.pop("kl_deferred_kernels", None)
+
+
+def test_an_entry_whose_helper_cannot_start_compiles_alone(tmp_path, monkeypatch):
+    """No process to be had (a sandbox, a limit on processes): the first compile goes on in this
+    process, as without a plan, and gives the same result."""
+    import subprocess
+    import sys
+
+    if _jit._processors() < 2:
+        pytest.skip("the helper process is only started with a second processor")
+    (tmp_path / "kl_nohelper_kernels.py").write_text(AHEAD_MODULE)
+    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path / "cache"))
+    monkeypatch.syspath_prepend(str(tmp_path))
+
+    def refuse(*args, **kws):
+        raise OSError("no more processes")
+
+    monkeypatch.setattr(subprocess, "Popen", refuse)
+    try:
+        k = _jit.kernels("kl_nohelper_kernels", "numba")
+        assert k.top(2) == 10
+        assert _jit.last_ahead["helper"] is None and _jit.last_ahead["here_s"] == 0.0
+        assert sum(k.triple.stats.cache_misses.values()) == 1  # compiled here, with top
+    finally:
+        sys.modules.pop("kl_nohelper_kernels", None)
