@@ -526,20 +526,21 @@ def compile_ahead(dispatcher: Any, ahead: Callable[..., Any], args: tuple[Any, .
     import pickle
     import subprocess
 
-    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
-    if sig in dispatcher.overloads or _in_cache(dispatcher, sig):
-        return
     if os.environ.get(COMPILE_AHEAD_VARIABLE, "1") == "0" or _processors() < 2 or not sys.executable:
         return
     try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+        if sig in dispatcher.overloads or _in_cache(dispatcher, sig):
+            return
         here, there = ahead(*args)
+        mine = [(k, tuple(k.typeof_pyval(x) for x in a)) for k, a in here]
         jobs = [_job(k, a) for k, a in there]
-    except Exception:  # noqa: BLE001 - a plan that does not fit the arguments: the entry compiles alone
+        payload = pickle.dumps((str(Path(__file__).resolve().parent.parent), jobs))
+        names = ([".".join(_name(k)) for k, _ in mine], [f"{m}.{n}" for m, n, _ in jobs])
+    except Exception:  # noqa: BLE001 - arguments or a plan that do not fit: the entry compiles alone
         return
     last_ahead.clear()
-    last_ahead.update(here=[".".join(_name(k)) for k, _ in here], there=[f"{m}.{n}" for m, n, _ in jobs],
-                      helper=None, here_s=0.0, wait_s=0.0)
-    root = str(Path(__file__).resolve().parent.parent)
+    last_ahead.update(here=names[0], there=names[1], helper=None, here_s=0.0, wait_s=0.0)
     t0 = time.perf_counter()
     with _saves_deferred():
         try:
@@ -549,16 +550,16 @@ def compile_ahead(dispatcher: Any, ahead: Callable[..., Any], args: tuple[Any, .
             return
         try:
             assert helper.stdin is not None
-            helper.stdin.write(pickle.dumps((root, jobs)))
+            helper.stdin.write(payload)
             helper.stdin.close()
-            for k, a in here:
-                k.compile(tuple(k.typeof_pyval(x) for x in a))
+            for k, sig_k in mine:  # a kernel that does not compile raises here, as in the entry's compile
+                k.compile(sig_k)
             t1 = time.perf_counter()
             last_ahead["here_s"] = t1 - t0
             helper.wait(timeout=COMPILE_LOCK_WAIT)
             last_ahead["wait_s"] = time.perf_counter() - t1
             last_ahead["helper"] = helper.returncode
-        except (OSError, subprocess.TimeoutExpired):
+        except (OSError, subprocess.TimeoutExpired):  # the helper gone or hung: this process compiles the rest
             pass
         finally:
             if helper.poll() is None:  # this process was interrupted, or the helper hangs

@@ -546,3 +546,22 @@ def test_an_entry_whose_helper_cannot_start_compiles_alone(tmp_path, monkeypatch
         assert sum(k.triple.stats.cache_misses.values()) == 1  # compiled here, with top
     finally:
         sys.modules.pop("kl_nohelper_kernels", None)
+
+
+def test_an_entry_whose_plan_does_not_fit_its_arguments_compiles_alone(tmp_path, monkeypatch):
+    """The plan is only a way to a faster first compile: one that raises leaves the entry to compile
+    in this process, with no helper, and the entry's result is the same."""
+    import sys
+
+    broken = AHEAD_MODULE.replace("    return [(double, (x,))], [(triple, (x,))]", "    raise IndexError(x)")
+    assert broken != AHEAD_MODULE
+    (tmp_path / "kl_badplan_kernels.py").write_text(broken)
+    monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path / "cache"))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    _jit.last_ahead.clear()
+    try:
+        k = _jit.kernels("kl_badplan_kernels", "numba")
+        assert k.top(2) == 10
+        assert _jit.last_ahead == {}
+    finally:
+        sys.modules.pop("kl_badplan_kernels", None)
