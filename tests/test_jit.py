@@ -427,9 +427,9 @@ def test_an_entry_with_an_ahead_plan_has_a_helper_process_compile_half_its_calls
     KEEPAWAY_COMPILE_AHEAD=0 the first process compiles everything itself, as without a plan."""
     if _jit._processors() < 2:
         pytest.skip("the helper process is only started with a second processor")
-    first = _ahead_child(tmp_path)
+    first = _ahead_child(tmp_path, KEEPAWAY_COMPILE_AHEAD="1")  # whatever this process's environment says
     assert first == {"result": 10, "helper": 0, "top": [0, 1], "double": [0, 1], "triple": [1, 0]}
-    again = _ahead_child(tmp_path)
+    again = _ahead_child(tmp_path, KEEPAWAY_COMPILE_AHEAD="1")
     assert again == {"result": 10, "helper": None, "top": [1, 0], "double": [0, 0], "triple": [0, 0]}
     alone = _ahead_child(tmp_path, "alone", KEEPAWAY_COMPILE_AHEAD="0")
     assert alone == {"result": 10, "helper": None, "top": [0, 1], "double": [0, 1], "triple": [0, 1]}
@@ -533,6 +533,8 @@ def test_an_entry_whose_helper_cannot_start_compiles_alone(tmp_path, monkeypatch
         pytest.skip("the helper process is only started with a second processor")
     (tmp_path / "kl_nohelper_kernels.py").write_text(AHEAD_MODULE)
     monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("KEEPAWAY_COMPILE_AHEAD", "1")
+    _jit.last_ahead.clear()
     monkeypatch.syspath_prepend(str(tmp_path))
 
     def refuse(*args, **kws):
@@ -557,6 +559,7 @@ def test_an_entry_whose_plan_does_not_fit_its_arguments_compiles_alone(tmp_path,
     assert broken != AHEAD_MODULE
     (tmp_path / "kl_badplan_kernels.py").write_text(broken)
     monkeypatch.setenv("KEEPAWAY_NUMBA_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("KEEPAWAY_COMPILE_AHEAD", "1")
     monkeypatch.syspath_prepend(str(tmp_path))
     _jit.last_ahead.clear()
     try:
