@@ -124,6 +124,59 @@ def kernel(fn: F | None = None, *, entry: bool = False, ahead: str | None = None
     return mark if fn is None else mark(fn)
 
 
+def borrowed(a: Any) -> Any:
+    """``a`` itself; in compiled code, ``a`` without its owner: the same data, shape and strides,
+    and no reference count (Numba's ``meminfo`` null).
+
+    Compiled code counts the references to an array it holds: each call of a kernel from another
+    takes a count of every array it is handed and gives it back, each view of an array takes one.
+    The counts are atomic instructions, which wait for the memory operations before them, and the
+    cycle's kernels hand on 6 to 20 arrays a call: measured, about a fifth of a learning run's time.
+    An entry kernel whose arrays are all its caller's for the whole call (Python holds them until it
+    returns) can borrow them once, at its top, so that nothing under it counts (``play_run``).
+
+    The rule that makes it safe: a borrowed array, or a view of one, is used only inside the call
+    that borrowed it; it is never returned, stored, or given to anything that outlives the call. An
+    array a kernel makes (``np.zeros``) is not borrowed: it owns its memory and is counted as usual.
+    In Python (the reference engine) the function does nothing; what compiles it is
+    :func:`_register_borrowed`."""
+    return a
+
+
+_borrowed_registered = False
+
+
+def _register_borrowed() -> None:
+    """Give Numba its implementation of :func:`borrowed` (once, before the first kernel compiles)."""
+    global _borrowed_registered
+    if _borrowed_registered:
+        return
+    from numba.core import cgutils
+    from numba.core import types as nb_types
+    from numba.extending import intrinsic
+    from numba.extending import overload as nb_overload
+
+    @intrinsic
+    def without_owner(typingctx: Any, a: Any) -> Any:
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            view = context.make_array(sig.args[0])(context, builder, value=args[0])
+            view.meminfo = cgutils.get_null_value(view.meminfo.type)
+            view.parent = cgutils.get_null_value(view.parent.type)
+            return view._getvalue()
+        return a(a), codegen
+
+    @nb_overload(borrowed)
+    def borrowed_array(a):  # type: ignore[no-untyped-def]  # (Numba matches the names and annotations of both)
+        if not isinstance(a, nb_types.Array):
+            return None
+
+        def implementation(a):  # type: ignore[no-untyped-def]
+            return without_owner(a)
+        return implementation
+
+    _borrowed_registered = True
+
+
 def is_kernel(obj: Any) -> bool:
     """Whether ``obj`` is a function marked by :func:`kernel`."""
     return isinstance(obj, types.FunctionType) and getattr(obj, "__keepaway_kernel__", False)
@@ -238,6 +291,7 @@ def _compile(module: str) -> types.ModuleType:
         raise ImportError(
             "engine 'numba' needs the numba package (pip install numba); engine='python' runs "
             "the same kernels uncompiled") from None
+    _register_borrowed()
     plain = importlib.import_module(module)
     for dep in _dependencies(plain):
         if dep not in _compiled:
@@ -618,6 +672,6 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
         warmup(ns)
 
 
-__all__ = ["ENGINES", "kernel", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels",
+__all__ = ["ENGINES", "kernel", "borrowed", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels",
            "jit_disabled", "numba_available", "source_hash", "cache_root", "prune_cache", "compile_lock", "lock_family",
            "compile_ahead", "last_ahead", "warm"]

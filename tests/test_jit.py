@@ -190,6 +190,60 @@ def test_a_compiled_division_by_zero_gives_what_numpy_gives(tmp_path, monkeypatc
     assert k.ratio(7.0, 2.0) == (3.5, 1.0)
 
 
+def test_a_borrowed_array_is_the_same_array_with_no_owner_in_compiled_code_and_itself_in_python():
+    """borrowed(a) (play_run's arrays): in Python the array itself; compiled, the same memory,
+    shape and strides with a null meminfo, so that nothing under it counts references, its views
+    borrowed too; writes through it reach the caller's array; an array a kernel makes still owns
+    its memory, and what it allocates is freed."""
+    import numba
+    import numpy as np
+    from llvmlite import ir
+    from numba.core import types as nb_types
+    from numba.core.runtime import _nrt_python, rtsys
+    from numba.extending import intrinsic
+
+    a = np.arange(6.0)
+    assert _jit.borrowed(a) is a
+    _jit._register_borrowed()
+
+    @intrinsic
+    def meminfo_address(typingctx, x):
+        def codegen(context, builder, sig, args):
+            ary = context.make_array(sig.args[0])(context, builder, value=args[0])
+            return builder.ptrtoint(ary.meminfo, ir.IntType(64))
+        return nb_types.int64(x), codegen
+
+    @numba.njit
+    def add_one(x, k):
+        x[k] += 1.0
+        return meminfo_address(x)
+
+    @numba.njit
+    def borrow_and_call(x, n):
+        b = _jit.borrowed(x)
+        made = np.zeros(3)
+        seen = 0
+        for k in range(n):
+            seen |= add_one(b[1:], k % 3)  # a view of a borrowed array, handed on
+        return (meminfo_address(x) != 0, meminfo_address(b) == 0, seen == 0, meminfo_address(made) != 0,
+                b.shape[0], b.strides[0], b.ctypes.data)
+
+    was_on = _nrt_python.memsys_stats_enabled()
+    _nrt_python.memsys_enable_stats()
+    try:
+        before = rtsys.get_allocation_stats()
+        owned, null, views_null, made_owned, n, stride, data = borrow_and_call(a, 30)
+        after = rtsys.get_allocation_stats()
+    finally:
+        if not was_on:
+            _nrt_python.memsys_disable_stats()
+    assert owned and null and views_null and made_owned
+    assert (n, stride, data) == (6, 8, a.ctypes.data)
+    assert a.tolist() == [0.0, 11.0, 12.0, 13.0, 4.0, 5.0]  # 10 adds each to a[1], a[2], a[3]
+    assert after.alloc - before.alloc == after.free - before.free > 0  # the kernel's own array, freed
+    assert after.mi_alloc - before.mi_alloc == after.mi_free - before.mi_free
+
+
 def test_a_compile_removes_the_caches_of_other_versions_of_its_module_unused_for_a_month(tmp_path, monkeypatch):
     """Each edit of the kernels compiles into a new folder; the compile of a module marks its own
     folder used and removes its module's other folders that nothing used for CACHE_KEEP_DAYS, and

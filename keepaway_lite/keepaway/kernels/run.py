@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from keepaway_lite._jit import kernel
+from keepaway_lite._jit import borrowed, kernel
 from keepaway_lite.keepaway.kernels.cycle import (
     PLAY_DECIDE,
     PLAY_FULL,
@@ -182,6 +182,20 @@ def play_run(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray
     One kernel called from Python for both (a kernel is compiled with all it calls, each time it is
     called from Python), so the cycle is compiled once.
     """
+    # Every array here is the caller's until the call returns, so it is borrowed once (no reference
+    # counts below: keepaway_lite._jit.borrowed); the arrays made here own their memory.
+    P, S, E, dash_table = borrowed(P), borrowed(S), borrowed(E), borrowed(dash_table)
+    gx, gy, pos, vel = borrowed(gx), borrowed(gy), borrowed(pos), borrowed(vel)
+    ang, bdist, kickable, path = borrowed(ang), borrowed(bdist), borrowed(kickable), borrowed(path)
+    cyc, targets, tsort, actions = borrowed(cyc), borrowed(targets), borrowed(tsort), borrowed(actions)
+    cmd_kind, cmd_val, kick_acc, noise = borrowed(cmd_kind), borrowed(cmd_val), borrowed(kick_acc), borrowed(noise)
+    xv, last_speed, body_ids, deciders = borrowed(xv), borrowed(last_speed), borrowed(body_ids), borrowed(deciders)
+    first, reward, svec, moved = borrowed(first), borrowed(reward), borrowed(svec), borrowed(moved)
+    contacts, set_nm, get_nm, contact_nm = borrowed(contacts), borrowed(set_nm), borrowed(get_nm), borrowed(contact_nm)
+    reals, ints, layout, mark = borrowed(reals), borrowed(ints), borrowed(layout), borrowed(mark)
+    sources, raw, start, run = borrowed(sources), borrowed(raw), borrowed(start), borrowed(run)
+    runf, ep_out, rec_f, rec_i = borrowed(runf), borrowed(ep_out), borrowed(rec_f), borrowed(rec_i)
+    rec_p, rec_w, rec_src = borrowed(rec_p), borrowed(rec_w), borrowed(rec_src)
     nk = int(P[P_N_KEEPERS])
     started = np.zeros(nk, dtype=np.bool_)
     ends = np.zeros(nk)
