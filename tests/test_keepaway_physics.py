@@ -248,3 +248,29 @@ def test_stable_order_is_numpys_stable_argsort(engine):
         k.stable_order(values, first, n, out)
         np.testing.assert_array_equal(out[:n], first + np.argsort(values[first:first + n], kind="stable"))
         assert (out[n:] == -1).all()
+
+
+@pytest.mark.parametrize("engine", ["python", "numba"])
+def test_mod_two_pi_is_pythons_modulo_bit_for_bit(engine):
+    """kernels.physics.mod_two_pi (the pass-cone tests' angle differences) is Python's
+    ``x % (2 pi)`` to the last bit: on a million draws over its fast range [-2 pi, 4 pi), on the
+    neighbours of every boundary of that range, and outside it (zeros, nan, inf, far values)."""
+    from keepaway_lite._jit import kernels
+
+    k = kernels("keepaway_lite.keepaway.kernels.physics", engine)
+    two_pi = 2.0 * math.pi
+    rng = np.random.default_rng(11)
+    draws = rng.uniform(-two_pi, 2.0 * two_pi, 1_000_000 if engine == "numba" else 20_000)
+    edges = []
+    for b in (-2.0 * two_pi, -two_pi, -math.pi, 0.0, math.pi, two_pi, 1.5 * two_pi, 2.0 * two_pi, 3.0 * two_pi):
+        x = b
+        for _ in range(4):
+            x = np.nextafter(x, -math.inf)
+        for _ in range(9):
+            edges.append(float(x))
+            x = np.nextafter(x, math.inf)
+    others = [-0.0, 0.0, 5e-324, -5e-324, math.inf, -math.inf, 1e300, -1e300, -40.0, 40.0, 1e-17, -1e-17]
+    for x in [*map(float, draws), *edges, *others]:
+        want = x % two_pi
+        got = k.mod_two_pi(x)
+        assert (math.isnan(got) and math.isnan(want)) or (got == want and math.copysign(1.0, got) == math.copysign(1.0, want)), x

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from keepaway_lite._jit import kernel
-from keepaway_lite.keepaway.kernels.physics import hyp, stable_order
+from keepaway_lite.keepaway.kernels.physics import hyp, mod_two_pi, stable_order
 
 
 @kernel(entry=True)
@@ -89,7 +89,7 @@ def keeper_state(pos: np.ndarray, n_keepers: int, n_takers: int, holder: int, ou
             if dist[k] == 0.0 or dist[t] == 0.0:
                 ang = 0.0
             else:
-                ang = abs((dirs[k] - dirs[t]) % two_pi)
+                ang = abs(mod_two_pi(dirs[k] - dirs[t]))
                 if ang > math.pi:
                     ang = two_pi - ang
                 ang *= deg

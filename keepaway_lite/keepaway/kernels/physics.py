@@ -72,6 +72,25 @@ def hyp(x: float, y: float) -> float:
 
 
 @kernel
+def mod_two_pi(x: float) -> float:
+    """Python's ``x % (2 pi)``, bit for bit, without a call of the C library's ``fmod`` for
+    ``-2 pi <= x < 4 pi`` (the differences of two angles from atan2, shifted by pi, lie there).
+
+    For a divisor y > 0 Python computes ``fmod(x, y)`` (exact), adds y to a negative result and
+    gives +0.0 for a zero one. In that range ``fmod`` is x itself (0 < x < y), x - y (y <= x < 2y,
+    exact by Sterbenz's lemma, as fmod is), or x before y is added (-y <= x < 0): the same numbers.
+    Anything else (zeros, nan, other ranges) goes to ``%``."""
+    two_pi = 2.0 * math.pi
+    if 0.0 < x < two_pi:
+        return x
+    if two_pi <= x < 2.0 * two_pi:
+        return x - two_pi
+    if -two_pi <= x < 0.0:
+        return x + two_pi
+    return x % two_pi
+
+
+@kernel
 def normalize_angle(a: float) -> float:
     """An angle in degrees mapped to (-180, 180]."""
     while a > 180.0:

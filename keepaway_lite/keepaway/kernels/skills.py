@@ -81,6 +81,7 @@ from keepaway_lite.keepaway.kernels.physics import (
     hyp,
     kick,
     kick_rate,
+    mod_two_pi,
     normalize_angle,
     stable_order,
     turn,
@@ -242,7 +243,6 @@ def getopen_targets(P: np.ndarray, pos: np.ndarray, gx: np.ndarray, gy: np.ndarr
             radius[m] = r
             m += 1
     half = P[P_CONE_HALF]
-    two_pi = 2.0 * math.pi
     eligible = np.full(g, -1, dtype=np.int64)  # -1 not tested yet, 0 no, 1 yes (shared by the keepers)
     for i in range(nk):
         if i == fastest:
@@ -265,7 +265,7 @@ def getopen_targets(P: np.ndarray, pos: np.ndarray, gx: np.ndarray, gy: np.ndarr
                 phi = math.atan2(uy, ux)
                 ok = 1
                 for k in range(m):
-                    if radius[k] < length and abs((phi - theta[k] + math.pi) % two_pi - math.pi) < half:
+                    if radius[k] < length and abs(mod_two_pi(phi - theta[k] + math.pi) - math.pi) < half:
                         ok = 0
                         break
                 eligible[best] = ok
@@ -611,6 +611,12 @@ def pass_lane_counts(P: np.ndarray, pos: np.ndarray, holder: int, counts: np.nda
     fx = pos[holder, 0]
     fy = pos[holder, 1]
     half = P[P_CONE_HALF]
+    seen = np.empty((nt, 2))  # each taker seen from the holder: its direction and distance
+    for t in range(nt):
+        tx = pos[nk + t, 0] - fx
+        ty = pos[nk + t, 1] - fy
+        seen[t, 0] = math.atan2(ty, tx)
+        seen[t, 1] = hyp(tx, ty)
     for k in range(nk):
         cnt = 0
         if k != holder:
@@ -618,12 +624,9 @@ def pass_lane_counts(P: np.ndarray, pos: np.ndarray, holder: int, counts: np.nda
             ky = pos[k, 1] - fy
             length = hyp(kx, ky)
             phi = math.atan2(ky, kx)
-            for t in range(nk, nk + nt):
-                tx = pos[t, 0] - fx
-                ty = pos[t, 1] - fy
-                theta = math.atan2(ty, tx)
-                r = hyp(tx, ty)
-                d = abs((phi - theta + math.pi) % (2.0 * math.pi) - math.pi)
+            for t in range(nt):
+                r = seen[t, 1]
+                d = abs(mod_two_pi(phi - seen[t, 0] + math.pi) - math.pi)
                 if 0.0 < r < length and d < half:
                     cnt += 1
         counts[k] = cnt
