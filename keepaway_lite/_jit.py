@@ -139,18 +139,34 @@ def borrowed(a: Any) -> Any:
     that borrowed it; it is never returned, stored, or given to anything that outlives the call. An
     array a kernel makes (``np.zeros``) is not borrowed: it owns its memory and is counted as usual.
     In Python (the reference engine) the function does nothing; what compiles it is
-    :func:`_register_borrowed`."""
+    :func:`_register_intrinsics`."""
     return a
 
 
-_borrowed_registered = False
+def local_array(shape: Any, dtype: Any) -> Any:
+    """``np.empty(shape, dtype)`` (an int or a pair; np.float64, np.int64 or np.bool_), for a kernel's
+    scratch that lives only while the kernel runs: compiled, it is on the kernel's stack, with
+    no heap allocation and no reference count (a cycle made about 15 to 20 small arrays: each a
+    malloc and a free, and counts for every call it was handed to).
+
+    The rule, as for :func:`borrowed`: it is used only inside the kernel that made it (and the
+    kernels it calls), never returned or stored; its values are undefined until written, as
+    ``np.empty``'s; and it is small (a few players' or grid points' numbers: the stack is a few
+    megabytes), made outside the kernel's loops (each one is freed only when the kernel returns)."""
+    import numpy as np
+
+    return np.empty(shape, dtype)
 
 
-def _register_borrowed() -> None:
+_intrinsics_registered = False
+
+
+def _register_intrinsics() -> None:
     """Give Numba its implementation of :func:`borrowed` (once, before the first kernel compiles)."""
-    global _borrowed_registered
-    if _borrowed_registered:
+    global _intrinsics_registered
+    if _intrinsics_registered:
         return
+    from llvmlite.ir import Constant as ir_constant
     from numba.core import cgutils
     from numba.core import types as nb_types
     from numba.extending import intrinsic
@@ -174,7 +190,58 @@ def _register_borrowed() -> None:
             return without_owner(a)
         return implementation
 
-    _borrowed_registered = True
+    def element_type(dtype: Any) -> Any:
+        if isinstance(dtype, nb_types.NumberClass):
+            return dtype.instance_type
+        return None
+
+    def dimensions(shape: Any) -> int | None:
+        if isinstance(shape, nb_types.Integer):
+            return 1
+        if isinstance(shape, nb_types.UniTuple) and isinstance(shape.dtype, nb_types.Integer):
+            return shape.count
+        return None
+
+    @intrinsic
+    def on_stack(typingctx: Any, shape: Any, dtype: Any) -> Any:
+        element, ndim = element_type(dtype), dimensions(shape)
+        if element is None or ndim is None:
+            return None
+        array_type = nb_types.Array(element, ndim, "C")
+
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            intp = context.get_value_type(nb_types.intp)
+            sizes = (cgutils.unpack_tuple(builder, args[0], ndim) if ndim > 1 else [args[0]])
+            sizes = [context.cast(builder, v, sig.args[0].dtype if ndim > 1 else sig.args[0], nb_types.intp)
+                     for v in sizes]
+            item = context.get_data_type(element)
+            itemsize = context.get_abi_sizeof(item)
+            count = ir_constant(intp, 1)
+            for v in sizes:
+                count = builder.mul(count, v)
+            data = builder.alloca(item, size=count)
+            strides = []
+            step = ir_constant(intp, itemsize)
+            for v in reversed(sizes):
+                strides.insert(0, step)
+                step = builder.mul(step, v)
+            view = context.make_array(array_type)(context, builder)
+            context.populate_array(view, data=data, shape=cgutils.pack_array(builder, sizes, ty=intp),
+                                   strides=cgutils.pack_array(builder, strides, ty=intp),
+                                   itemsize=ir_constant(intp, itemsize), meminfo=None)
+            return view._getvalue()
+        return array_type(shape, dtype), codegen
+
+    @nb_overload(local_array, inline="always")  # the stack is the kernel's own, not a helper's
+    def local_array_on_stack(shape, dtype):  # type: ignore[no-untyped-def]
+        if element_type(dtype) is None or dimensions(shape) is None:
+            return None
+
+        def implementation(shape, dtype):  # type: ignore[no-untyped-def]
+            return on_stack(shape, dtype)
+        return implementation
+
+    _intrinsics_registered = True
 
 
 def is_kernel(obj: Any) -> bool:
@@ -291,7 +358,7 @@ def _compile(module: str) -> types.ModuleType:
         raise ImportError(
             "engine 'numba' needs the numba package (pip install numba); engine='python' runs "
             "the same kernels uncompiled") from None
-    _register_borrowed()
+    _register_intrinsics()
     plain = importlib.import_module(module)
     for dep in _dependencies(plain):
         if dep not in _compiled:
@@ -672,6 +739,6 @@ def warm(module: str, warmup: Callable[[Any], None] | None = None) -> None:
         warmup(ns)
 
 
-__all__ = ["ENGINES", "kernel", "borrowed", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels",
+__all__ = ["ENGINES", "kernel", "borrowed", "local_array", "is_kernel", "is_entry", "python_twins", "check_engine", "kernels",
            "jit_disabled", "numba_available", "source_hash", "cache_root", "prune_cache", "compile_lock", "lock_family",
            "compile_ahead", "last_ahead", "warm"]

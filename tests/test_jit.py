@@ -204,7 +204,7 @@ def test_a_borrowed_array_is_the_same_array_with_no_owner_in_compiled_code_and_i
 
     a = np.arange(6.0)
     assert _jit.borrowed(a) is a
-    _jit._register_borrowed()
+    _jit._register_intrinsics()
 
     @intrinsic
     def meminfo_address(typingctx, x):
@@ -242,6 +242,80 @@ def test_a_borrowed_array_is_the_same_array_with_no_owner_in_compiled_code_and_i
     assert a.tolist() == [0.0, 11.0, 12.0, 13.0, 4.0, 5.0]  # 10 adds each to a[1], a[2], a[3]
     assert after.alloc - before.alloc == after.free - before.free > 0  # the kernel's own array, freed
     assert after.mi_alloc - before.mi_alloc == after.mi_free - before.mi_free
+
+
+def test_a_local_array_is_the_kernels_own_scratch_on_the_stack_and_np_empty_in_python():
+    """local_array(shape, dtype) (the cycle's scratch): in Python np.empty; compiled, an array of
+    the same shape, strides and dtype that kernels read and write as any other, handed on to an
+    inner kernel, and made with no heap allocation, in a loop that calls the kernel many times."""
+    import numba
+    import numpy as np
+    from numba.core.runtime import _nrt_python, rtsys
+
+    plain = _jit.local_array((3, 4), np.int64)
+    assert plain.shape == (3, 4) and plain.dtype == np.int64 and plain.flags.c_contiguous
+    assert _jit.local_array(5, np.bool_).dtype == np.bool_
+    _jit._register_intrinsics()
+
+    @numba.njit
+    def fill(grid, row, k):
+        for j in range(grid.shape[1]):
+            grid[row, j] = k * 100 + row * 10 + j
+
+    @numba.njit
+    def scratch_sums(n, m, k):
+        grid = _jit.local_array((n, m), np.int64)
+        weights = _jit.local_array(n, np.float64)
+        flags = _jit.local_array(m, np.bool_)
+        flags[:] = False
+        for i in range(n):
+            fill(grid, i, k)
+            weights[i] = 0.5 * i
+        flags[m - 1] = True
+        return grid.sum(), weights.sum(), flags.sum(), grid.strides, grid.shape, grid[n - 1, m - 1]
+
+    @numba.njit
+    def many(calls):
+        total = 0
+        for k in range(calls):
+            total += scratch_sums(7, 3, k)[0]
+        return total
+
+    assert scratch_sums(7, 3, 2) == (sum(200 + 10 * i + j for i in range(7) for j in range(3)), 10.5, 1,
+                                     (24, 8), (7, 3), 262)
+    want = sum(100 * k + 10 * i + j for k in range(2000) for i in range(7) for j in range(3))
+    was_on = _nrt_python.memsys_stats_enabled()
+    _nrt_python.memsys_enable_stats()
+    try:
+        before = rtsys.get_allocation_stats()
+        assert many(2000) == want  # 2000 calls, each its own three arrays: no heap, no stack overflow
+        after = rtsys.get_allocation_stats()
+    finally:
+        if not was_on:
+            _nrt_python.memsys_disable_stats()
+    assert after.alloc == before.alloc and after.mi_alloc == before.mi_alloc
+
+
+def test_the_cycle_allocates_no_arrays():
+    """A learning team's cycles (the compiled run) make their scratch with local_array: a run of
+    episodes allocates a handful of arrays a call of play_run, not 15 to 20 a cycle."""
+    import numpy as np
+    from numba.core.runtime import _nrt_python, rtsys
+
+    from keepaway_lite.lab.bench import learning_speed
+
+    learning_speed("4v3", "numba", 500)
+    was_on = _nrt_python.memsys_stats_enabled()
+    _nrt_python.memsys_enable_stats()
+    try:
+        before = rtsys.get_allocation_stats()
+        r = learning_speed("4v3", "numba", 5000)
+        after = rtsys.get_allocation_stats()
+    finally:
+        if not was_on:
+            _nrt_python.memsys_disable_stats()
+    assert r["compiled_team"]
+    assert (after.alloc - before.alloc) / r["cycles"] < 0.5, np.round((after.alloc - before.alloc) / r["cycles"], 2)
 
 
 def test_a_compile_removes_the_caches_of_other_versions_of_its_module_unused_for_a_month(tmp_path, monkeypatch):

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from keepaway_lite._jit import kernel
+from keepaway_lite._jit import kernel, local_array
 from keepaway_lite.keepaway.kernels.features import keeper_state, teammates_by_distance
 from keepaway_lite.keepaway.kernels.layout import (
     E_DECISIONS,
@@ -144,7 +144,7 @@ def act(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray, pos
     nt = int(P[P_N_TAKERS])
     n = nk + nt
     clear_commands(cmd_kind, cmd_val, kick_acc)
-    order = np.empty(nk - 1, dtype=np.int64)
+    order = local_array(nk - 1, np.int64)
     cycle = S[S_CYCLE]
     for i in range(nk):
         if kickable[i]:
@@ -168,7 +168,7 @@ def act(P: np.ndarray, S: np.ndarray, E: np.ndarray, dash_table: np.ndarray, pos
             get_open(P, pos, vel, ang, targets, cmd_kind, cmd_val, i)
     for j in range(nk, n):
         taker(P, S, dash_table, pos, vel, ang, bdist, kickable, path, cyc, tsort, cmd_kind, cmd_val, kick_acc, j)
-    vnew = np.empty((n + 1, 2))
+    vnew = local_array((n + 1, 2), np.float64)
     velocities_before_step(P, S, vel, ang, cmd_kind, cmd_val, kick_acc, noise, vnew, last_speed)
     for i in range(n + 1):
         xv[i, 0] = pos[i, 0]
@@ -189,7 +189,7 @@ def after(P: np.ndarray, S: np.ndarray, dash_table: np.ndarray, gx: np.ndarray, 
     Bodies pushed apart need nothing more: the next cycle hands pymunk every position."""
     nk = int(P[P_N_KEEPERS])
     n = pos.shape[0] - 1
-    vnew = np.empty((n + 1, 2))
+    vnew = local_array((n + 1, 2), np.float64)
     for i in range(n + 1):
         vnew[i, 0] = xv[i, 2]
         vnew[i, 1] = xv[i, 3]

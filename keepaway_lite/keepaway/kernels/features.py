@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from keepaway_lite._jit import kernel
+from keepaway_lite._jit import kernel, local_array
 from keepaway_lite.keepaway.kernels.physics import hyp, mod_two_pi, stable_order
 
 
@@ -23,7 +23,7 @@ def teammates_by_distance(pos: np.ndarray, n_keepers: int, holder: int, out: np.
     hx = pos[holder, 0]
     hy = pos[holder, 1]
     m = 0
-    dist = np.empty(n_keepers - 1)
+    dist = local_array(n_keepers - 1, np.float64)
     for i in range(n_keepers):
         if i == holder:
             continue
@@ -46,14 +46,14 @@ def keeper_state(pos: np.ndarray, n_keepers: int, n_takers: int, holder: int, ou
     hx = pos[holder, 0]
     hy = pos[holder, 1]
     nk1 = n_keepers - 1
-    ks = np.empty(nk1, dtype=np.int64)
+    ks = local_array(nk1, np.int64)
     teammates_by_distance(pos, n_keepers, holder, ks)
-    dist = np.empty(n)
-    dirs = np.empty(n)
+    dist = local_array(n, np.float64)
+    dirs = local_array(n, np.float64)
     for i in range(n):
         dist[i] = hyp(pos[i, 0] - hx, pos[i, 1] - hy)
         dirs[i] = math.atan2(pos[i, 1] - hy, pos[i, 0] - hx)
-    ts = np.empty(n_takers, dtype=np.int64)
+    ts = local_array(n_takers, np.int64)
     stable_order(dist, n_keepers, n_takers, ts)
     two_pi = 2.0 * math.pi
     deg = 180.0 / math.pi

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from keepaway_lite._jit import kernel
+from keepaway_lite._jit import kernel, local_array
 from keepaway_lite.keepaway.kernels.layout import (
     CMD_DASH,
     CMD_NONE,
@@ -280,7 +280,7 @@ def after_step(P: np.ndarray, S: np.ndarray, moved: np.ndarray, pos: np.ndarray,
     vel[n, 0] = vnew[n, 0] * P[P_BALL_DECAY]
     vel[n, 1] = vnew[n, 1] * P[P_BALL_DECAY]
     records = S[S_N_PAIRS]
-    keys = np.empty(records, dtype=np.int64)
+    keys = local_array(records, np.int64)
     m = 0
     for k in range(records):
         if contacts[3 * k + 2] == 0:
@@ -300,7 +300,8 @@ def after_step(P: np.ndarray, S: np.ndarray, moved: np.ndarray, pos: np.ndarray,
             keys[j] = keys[j - 1]
             j -= 1
         keys[j] = key
-    hit = np.zeros(n + 1, dtype=np.bool_)
+    hit = local_array(n + 1, np.bool_)
+    hit[:] = False
     f = P[P_COLLISION_FACTOR]
     j = S[S_NOISE_POS]
     last = -1

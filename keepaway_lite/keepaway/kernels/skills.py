@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from keepaway_lite._jit import kernel
+from keepaway_lite._jit import kernel, local_array
 from keepaway_lite.keepaway.kernels.layout import (
     P_BALL_ACCEL_MAX,
     P_BALL_DECAY,
@@ -155,7 +155,7 @@ def reach_cycles(P: np.ndarray, dash_table: np.ndarray, pos: np.ndarray, vel: np
     c = math.cos(a)
     s = math.sin(a)
     back = P[P_DASH_BACK_DISTANCE]
-    cap = np.empty(5)
+    cap = local_array(5, np.float64)
     have_cap = False
     last = min(kmax, h)
     # the gap need - dash[k] shrinks by at most (ball speed + dash step) per cycle
@@ -223,16 +223,17 @@ def getopen_targets(P: np.ndarray, pos: np.ndarray, gx: np.ndarray, gy: np.ndarr
     nt = int(P[P_N_TAKERS])
     n = nk + nt
     g = gx.shape[0]
-    inv = np.empty((n, g))
-    total = np.zeros(g)
+    inv = local_array((n, g), np.float64)
+    total = local_array(g, np.float64)
+    total[:] = 0.0
     for i in range(n):
         for q in range(g):
             d = hyp(gx[q] - pos[i, 0], gy[q] - pos[i, 1])
             inv[i, q] = 1.0 / max(d, 1e-9)
             total[q] += inv[i, q]
     # the takers seen from posFrom
-    theta = np.empty(nt)
-    radius = np.empty(nt)
+    theta = local_array(nt, np.float64)
+    radius = local_array(nt, np.float64)
     m = 0
     for t in range(nk, n):
         tx = pos[t, 0] - fx
@@ -243,7 +244,8 @@ def getopen_targets(P: np.ndarray, pos: np.ndarray, gx: np.ndarray, gy: np.ndarr
             radius[m] = r
             m += 1
     half = P[P_CONE_HALF]
-    eligible = np.full(g, -1, dtype=np.int64)  # -1 not tested yet, 0 no, 1 yes (shared by the keepers)
+    eligible = local_array(g, np.int64)  # -1 not tested yet, 0 no, 1 yes (shared by the keepers)
+    eligible[:] = -1
     for i in range(nk):
         if i == fastest:
             continue
@@ -308,7 +310,7 @@ def analyse(P: np.ndarray, S: np.ndarray, dash_table: np.ndarray, gx: np.ndarray
         fy = by
     else:
         # keepers by distance to the ball (ties to the lower number); each search stops at the best so far
-        order = np.empty(nk, dtype=np.int64)
+        order = local_array(nk, np.int64)
         stable_order(bdist, 0, nk, order)
         fastest = -1
         best = h + 2
@@ -611,7 +613,7 @@ def pass_lane_counts(P: np.ndarray, pos: np.ndarray, holder: int, counts: np.nda
     fx = pos[holder, 0]
     fy = pos[holder, 1]
     half = P[P_CONE_HALF]
-    seen = np.empty((nt, 2))  # each taker seen from the holder: its direction and distance
+    seen = local_array((nt, 2), np.float64)  # each taker seen from the holder: its direction and distance
     for t in range(nt):
         tx = pos[nk + t, 0] - fx
         ty = pos[nk + t, 1] - fy
@@ -639,7 +641,7 @@ def most_open_keeper(P: np.ndarray, pos: np.ndarray, holder: int) -> int:
     takers in its pass cone) or "most-open" (the keeper other than the holder with the fewest,
     ties to the lowest number)."""
     nk = int(P[P_N_KEEPERS])
-    counts = np.empty(nk, dtype=np.int64)
+    counts = local_array(nk, np.int64)
     pass_lane_counts(P, pos, holder, counts)
     skip_holder = P[P_MARK_MOST_OPEN] == 1.0
     best = -1
