@@ -31,25 +31,32 @@ def check_range(
     NaN is always rejected; infinity too when ``finite`` ("hours must be a finite number in
     (0, inf), got inf").
     """
-    lo_b = "(" if low_open or low is None else "["
-    hi_b = ")" if high_open or high is None else "]"
-    lo_s = "-inf" if low is None else _fmt(low)
-    hi_s = "inf" if high is None else _fmt(high)
-    interval = f"{lo_b}{lo_s}, {hi_s}{hi_b}"
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in {interval}, got {value!r}") from None
+        raise ValueError(f"{name} must be a number in {_interval(low, high, low_open, high_open)}, "
+                         f"got {value!r}") from None
     bad = math.isnan(v)
     if low is not None:
         bad = bad or (v <= low if low_open else v < low)
     if high is not None:
         bad = bad or (v >= high if high_open else v > high)
     if bad:
-        raise ValueError(f"{name} must be in {interval}, got {_fmt(value)}")
+        raise ValueError(f"{name} must be in {_interval(low, high, low_open, high_open)}, got {_fmt(value)}")
     if finite and math.isinf(v):
-        raise ValueError(f"{name} must be a finite number in {interval}, got {_fmt(value)}")
+        raise ValueError(f"{name} must be a finite number in {_interval(low, high, low_open, high_open)}, "
+                         f"got {_fmt(value)}")
     return value
+
+
+def _interval(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
+    """The interval of a message, "[0, 1]" or "(0, inf)" (made only when a value is refused: a run checks
+    every episode's seed, and the accepted values need no sentence)."""
+    lo_b = "(" if low_open or low is None else "["
+    hi_b = ")" if high_open or high is None else "]"
+    lo_s = "-inf" if low is None else _fmt(low)
+    hi_s = "inf" if high is None else _fmt(high)
+    return f"{lo_b}{lo_s}, {hi_s}{hi_b}"
 
 
 def check_int(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
