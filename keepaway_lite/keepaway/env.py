@@ -30,6 +30,7 @@ from typing import Any, Protocol, Sequence
 import numpy as np
 
 from keepaway_lite._jit import kernels
+from keepaway_lite._seeds import generator_states
 from keepaway_lite._validate import check_int
 from keepaway_lite.keepaway.config import KeepawayConfig
 from keepaway_lite.keepaway.kernels import layout as L
@@ -55,6 +56,31 @@ _ONE_RUN[[R.RUN_PHASE, R.RUN_N]] = R.RUN_PLAY, 1
 _ONE_EPISODE = (np.zeros((1, 1)), np.zeros(R.START_COUNT), _ONE_RUN, np.zeros(R.RUNF_COUNT),
                 np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1, 1)), np.zeros((1, 1, 1), dtype=np.int64),
                 np.zeros((1, 1, 1)), np.zeros((1, 1, 1)), np.zeros(1, dtype=np.int64))
+
+class _RunGenerators:
+    """The Generators of a run's episodes: ``np.random.default_rng(seed)`` of each, after it drew its
+    row of ``raw`` (filled here). The rows are drawn by one Generator set to each episode's state
+    in turn (:func:`keepaway_lite._seeds.generator_states`: numpy's seeding, bit for bit, for all
+    the run's seeds in one kernel call, not a SeedSequence an episode); an episode's own Generator
+    is made only when it is needed (a later block of its noise, the env's stream when the run
+    ends): ``default_rng(seed)`` advanced past its row, the same object the loop would hold."""
+
+    def __init__(self, seeds: list[int], raw: np.ndarray) -> None:
+        self._seeds = seeds
+        self._drawn = raw.shape[1]
+        self._made: dict[int, np.random.Generator] = {}
+        drawer = np.random.Generator(np.random.PCG64(0))
+        for e, state in enumerate(generator_states(seeds)):
+            drawer.bit_generator.state = state
+            drawer.random(out=raw[e])
+
+    def __getitem__(self, e: int) -> np.random.Generator:
+        gen = self._made.get(e)
+        if gen is None:
+            gen = self._made[e] = np.random.default_rng(self._seeds[e])
+            gen.bit_generator.advance(self._drawn)
+        return gen
+
 
 KWY_HEADER_FIELDS = (
     "# Description of Fields:\n"
@@ -585,10 +611,8 @@ class KeepawayEnv:
         w = self.world
         S = w.S
         nk, n = cfg.n_keepers, cfg.n_keepers + cfg.n_takers
-        gens = [np.random.default_rng(seed) for seed in seeds]
         raw = np.empty((len(seeds), 3 * n + 1 + NOISE_BLOCK))  # reset's angles and start positions, the noise
-        for e, gen in enumerate(gens):
-            gen.random(out=raw[e])
+        gens = _RunGenerators(seeds, raw)
         hl, hw = cfg.field_length / 2.0, cfg.field_width / 2.0
         start = np.array([hl, hw, cfg.start_slot_jitter, cfg.centre_slot_jitter, -hl + cfg.ball_start_offset,
                           -hw + cfg.ball_start_offset])
@@ -631,7 +655,7 @@ class KeepawayEnv:
                 raise RuntimeError("pymunk's contact buffer is full")
         return self._close_run(team, gens, int(run[R.RUN_EPISODE]) + 1, ep_out, rec_f, rec_i, rec_p, rec_w, rec_src)
 
-    def _close_run(self, team: Any, gens: list[np.random.Generator], played: int, ep_out: np.ndarray,
+    def _close_run(self, team: Any, gens: _RunGenerators, played: int, ep_out: np.ndarray,
                    rec_f: np.ndarray, rec_i: np.ndarray, rec_p: np.ndarray, rec_w: np.ndarray,
                    rec_src: np.ndarray) -> list[EpisodeLog]:
         """The env and the team as the loop of :meth:`run_episodes` leaves them after ``played`` episodes

@@ -66,7 +66,7 @@ def learning_speed(task: str = "3v2", engine: str = "numba", cycles: int = 20000
     from keepaway_lite.keepaway.config import KeepawayConfig
     from keepaway_lite.keepaway.env import KeepawayEnv
     from keepaway_lite.lab.protocol import LearnParams
-    from keepaway_lite.lab.training import RUN_EPISODES, episode_seed, make_keepers
+    from keepaway_lite.lab.training import RUN_EPISODES, episode_seed, episode_seeds, make_keepers
 
     check_int("cycles", cycles, 1)
     cfg = KeepawayConfig.for_task(task, field, engine=engine)
@@ -83,7 +83,7 @@ def learning_speed(task: str = "3v2", engine: str = "numba", cycles: int = 20000
     t0 = time.perf_counter()
     while n < cycles:  # the episodes' seeds are drawn inside the timing, as a trial draws them
         first = 1 + episodes  # episode 0 was the warm-up
-        logs = env.run_episodes(team, [episode_seed(cfg.task, seed, first + j) for j in range(RUN_EPISODES)],
+        logs = env.run_episodes(team, episode_seeds(cfg.task, seed, first, RUN_EPISODES),
                                 elapsed=n * cfg.cycle_seconds, stop_at=cycles * cfg.cycle_seconds)
         n += sum(log.cycles for log in logs)
         episodes += len(logs)

@@ -15,6 +15,7 @@ from typing import Mapping as TMapping
 
 import numpy as np
 
+from keepaway_lite._seeds import spawned_seeds
 from keepaway_lite._validate import check_choice, check_int, check_range
 from keepaway_lite.lab.curves import (
     Checkpoints,
@@ -64,6 +65,17 @@ def episode_seed(task: str, seed: int, episode: int, stream: str = "train") -> i
     check_int("episode", episode, 0)
     ss = np.random.SeedSequence([seed, zlib.crc32(task.encode())], spawn_key=(_EPISODE_STREAMS[stream], episode))
     return int(ss.generate_state(1, dtype=np.uint64)[0])
+
+
+def episode_seeds(task: str, seed: int, first: int, count: int, stream: str = "train") -> list[int]:
+    """``[episode_seed(task, seed, k, stream) for k in range(first, first + count)]``, the same ints,
+    hashed together in one kernel call (:func:`keepaway_lite._seeds.spawned_seeds`) instead of a
+    numpy SeedSequence each (about 9 microseconds an episode)."""
+    check_int("seed", seed, 0)
+    check_int("first", first, 0)
+    check_int("count", count, 0)
+    check_choice("stream", stream, _EPISODE_STREAMS)
+    return spawned_seeds([seed, zlib.crc32(task.encode())], [_EPISODE_STREAMS[stream]], range(first, first + count))
 
 
 def greedy_team(agents: Sequence[Any]) -> list[Any]:
@@ -421,7 +433,7 @@ def learn(
         ck_at = next_ck * eval_every_hours * 3600.0 - 1e-6  # the next checkpoint, once training time reaches it
         if team is None:  # a run of episodes, up to the next checkpoint or the end (env.run_episodes)
             stop = min(limit, ck_at) if ck_due else limit
-            logs = env.run_episodes(agents, [episode_seed(task, seed, k + j) for j in range(RUN_EPISODES)],
+            logs = env.run_episodes(agents, episode_seeds(task, seed, k, RUN_EPISODES),
                                     elapsed=total, stop_at=stop)
         else:  # the team chooses between episodes
             env.reset(seed=episode_seed(task, seed, k))
