@@ -274,3 +274,51 @@ def test_mod_two_pi_is_pythons_modulo_bit_for_bit(engine):
         want = x % two_pi
         got = k.mod_two_pi(x)
         assert (math.isnan(got) and math.isnan(want)) or (got == want and math.copysign(1.0, got) == math.copysign(1.0, want)), x
+
+
+def test_pymunks_spatial_index_does_not_change_an_episode(monkeypatch):
+    """The space uses pymunk's spatial hash (faster for bodies that move a metre a cycle); its
+    default tree gives the same world and episodes, bit for bit: the index only finds the
+    overlapping pairs, which the kernels sort. Five players running at the centre for 400 cycles
+    (hundreds of collisions), and 300 episodes of 5v4 learning keepers, each index."""
+    import pymunk
+
+    from keepaway_lite.keepaway.env import KeepawayEnv
+    from keepaway_lite.lab.protocol import LearnParams
+    from keepaway_lite.lab.training import RUN_EPISODES, episode_seeds, make_keepers
+
+    def crowd():
+        w = World(KeepawayConfig(), np.random.default_rng(5))
+        w.place([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0), (0.0, 1.5)], (0.0, 0.0))
+        rng = np.random.default_rng(6)
+        pairs = 0
+        for _ in range(400):
+            for i in range(5):  # each turns to the centre (give or take) and dashes at it
+                to_centre = math.degrees(math.atan2(-w.pos[i, 1], -w.pos[i, 0])) - w.ang[i]
+                off = (to_centre + 180.0) % 360.0 - 180.0 + rng.uniform(-20, 20)
+                if abs(off) > 25.0:
+                    w.turn(i, off)
+                else:
+                    w.dash(i, rng.uniform(30, 100))
+            w.step()
+            pairs += w.collisions
+        return w.pos.copy(), w.vel.copy(), pairs
+
+    def play():
+        cfg = KeepawayConfig.for_task("5v4", 25.0)
+        env = KeepawayEnv(cfg, seed=0)
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(1).spawn(cfg.n_keepers)]
+        team = make_keepers(env, LearnParams(field_size=cfg.field_length), [], rngs)
+        logs = []
+        while len(logs) < 300:
+            logs += env.run_episodes(team, episode_seeds(cfg.task, 0, len(logs), RUN_EPISODES))
+        return logs, env.world.pos.copy(), env.world.vel.copy()
+
+    hashed = crowd(), play()
+    monkeypatch.setattr(pymunk.Space, "use_spatial_hash", lambda self, dim, count: None)  # the tree
+    tree = crowd(), play()
+    assert hashed[0][2] == tree[0][2] > 200
+    for a, b in ((hashed[0][0], tree[0][0]), (hashed[0][1], tree[0][1]), (hashed[1][1], tree[1][1]),
+                 (hashed[1][2], tree[1][2])):
+        np.testing.assert_array_equal(a, b)
+    assert hashed[1][0] == tree[1][0]

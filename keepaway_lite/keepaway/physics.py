@@ -77,6 +77,12 @@ def actual_turn(cfg: KeepawayConfig, moment: float, speed: float, noise: float =
     return m * (1.0 + cfg.player_rand * noise) / (1.0 + cfg.inertia_moment * speed)
 
 
+SPATIAL_HASH_CELL = 2.0
+"""The side (m) of a cell of pymunk's spatial hash: a few players' widths."""
+SPATIAL_HASH_CELLS = 200
+"""The size of its table of cells (pymunk's ``count``: about ten times the bodies of the largest task)."""
+
+
 class _SpaceLink:
     """The pymunk Space of a World and the batch records that move its state in one call.
 
@@ -94,6 +100,11 @@ class _SpaceLink:
         n = cfg.n_keepers + cfg.n_takers
         self.space = pymunk.Space()
         self.space.iterations = 1
+        # pymunk's spatial hash, not its default tree: the bodies move about a metre a cycle, more
+        # than the tree's margin, so the tree took every body out and back in each step (a fifth of
+        # a 5v4 run went to pymunk); the hash is about 15% faster there. The same episodes: the
+        # index only finds the overlapping pairs, which the kernels sort before they use them.
+        self.space.use_spatial_hash(SPATIAL_HASH_CELL, SPATIAL_HASH_CELLS)
         self.space.collision_bias = 1.0  # pow(bias, dt) = 1: the solver never moves a position
         self.bodies: list[pymunk.Body] = []
         for i in range(n + 1):  # the ball is the last body; batch records follow this order
