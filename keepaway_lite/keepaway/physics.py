@@ -77,10 +77,11 @@ def actual_turn(cfg: KeepawayConfig, moment: float, speed: float, noise: float =
     return m * (1.0 + cfg.player_rand * noise) / (1.0 + cfg.inertia_moment * speed)
 
 
-SPATIAL_HASH_CELL = 2.0
-"""The side (m) of a cell of pymunk's spatial hash: a few players' widths."""
-SPATIAL_HASH_CELLS = 200
-"""The size of its table of cells (pymunk's ``count``: about ten times the bodies of the largest task)."""
+SPATIAL_HASH_CELL = 4.0
+"""The side (m) of a cell of pymunk's spatial hash (a player is 0.6 m wide and moves up to 1 m a cycle)."""
+SPATIAL_HASH_CELLS = 50
+"""The size of its table of cells (pymunk's ``count``): pymunk clears the table every step, so a small
+one; with these two the fastest of five settings tried, and of the tree, in best-of-four runs."""
 
 
 class _SpaceLink:
@@ -102,8 +103,8 @@ class _SpaceLink:
         self.space.iterations = 1
         # pymunk's spatial hash, not its default tree: the bodies move about a metre a cycle, more
         # than the tree's margin, so the tree took every body out and back in each step (a fifth of
-        # a 5v4 run went to pymunk); the hash is about 15% faster there. The same episodes: the
-        # index only finds the overlapping pairs, which the kernels sort before they use them.
+        # a 5v4 run went to pymunk); with the hash 4v3 and 5v4 run 4-9% faster, 3v2 as fast. The same
+        # episodes: the index only finds the overlapping pairs, which the kernels sort before use.
         self.space.use_spatial_hash(SPATIAL_HASH_CELL, SPATIAL_HASH_CELLS)
         self.space.collision_bias = 1.0  # pow(bias, dt) = 1: the solver never moves a position
         self.bodies: list[pymunk.Body] = []
