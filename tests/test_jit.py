@@ -283,12 +283,13 @@ def test_a_local_array_is_the_kernels_own_scratch_on_the_stack_and_np_empty_in_p
 
     assert scratch_sums(7, 3, 2) == (sum(200 + 10 * i + j for i in range(7) for j in range(3)), 10.5, 1,
                                      (24, 8), (7, 3), 262)
-    want = sum(100 * k + 10 * i + j for k in range(2000) for i in range(7) for j in range(3))
+    calls = 100_000  # 230 bytes of stack a call: 23 MB if a loop kept them (the stack is 8 MB)
+    want = 21 * 100 * (calls * (calls - 1) // 2) + calls * sum(10 * i + j for i in range(7) for j in range(3))
     was_on = _nrt_python.memsys_stats_enabled()
     _nrt_python.memsys_enable_stats()
     try:
         before = rtsys.get_allocation_stats()
-        assert many(2000) == want  # 2000 calls, each its own three arrays: no heap, no stack overflow
+        assert many(calls) == want  # each call its own three arrays: no heap, and the stack given back
         after = rtsys.get_allocation_stats()
     finally:
         if not was_on:
