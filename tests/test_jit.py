@@ -1,6 +1,9 @@
 """keepaway_lite._jit: kernels run as Python or compiled, and the compiled cache follows every source."""
 from __future__ import annotations
 
+import contextlib
+import types
+
 import pytest
 
 from keepaway_lite import _jit
@@ -190,6 +193,26 @@ def test_a_compiled_division_by_zero_gives_what_numpy_gives(tmp_path, monkeypatc
     assert k.ratio(7.0, 2.0) == (3.5, 1.0)
 
 
+@contextlib.contextmanager
+def allocations():
+    """Numba's allocation statistics over the block: its ``alloc``, ``free``, ``mi_alloc`` and
+    ``mi_free`` counts made in it (the statistics switched on for the block, as they were after)."""
+    from numba.core.runtime import _nrt_python, rtsys
+
+    was_on = _nrt_python.memsys_stats_enabled()
+    _nrt_python.memsys_enable_stats()
+    counts = types.SimpleNamespace()
+    try:
+        before = rtsys.get_allocation_stats()
+        yield counts
+        after = rtsys.get_allocation_stats()
+    finally:
+        if not was_on:
+            _nrt_python.memsys_disable_stats()
+    for field in ("alloc", "free", "mi_alloc", "mi_free"):
+        setattr(counts, field, getattr(after, field) - getattr(before, field))
+
+
 def test_a_borrowed_array_is_the_same_array_with_no_owner_in_compiled_code_and_itself_in_python():
     """borrowed(a) (play_run's arrays): in Python the array itself; compiled, the same memory,
     shape and strides with a null meminfo, so that nothing under it counts references, its views
@@ -199,7 +222,6 @@ def test_a_borrowed_array_is_the_same_array_with_no_owner_in_compiled_code_and_i
     import numpy as np
     from llvmlite import ir
     from numba.core import types as nb_types
-    from numba.core.runtime import _nrt_python, rtsys
     from numba.extending import intrinsic
 
     a = np.arange(6.0)
@@ -228,20 +250,13 @@ def test_a_borrowed_array_is_the_same_array_with_no_owner_in_compiled_code_and_i
         return (meminfo_address(x) != 0, meminfo_address(b) == 0, seen == 0, meminfo_address(made) != 0,
                 b.shape[0], b.strides[0], b.ctypes.data)
 
-    was_on = _nrt_python.memsys_stats_enabled()
-    _nrt_python.memsys_enable_stats()
-    try:
-        before = rtsys.get_allocation_stats()
+    with allocations() as counts:
         owned, null, views_null, made_owned, n, stride, data = borrow_and_call(a, 30)
-        after = rtsys.get_allocation_stats()
-    finally:
-        if not was_on:
-            _nrt_python.memsys_disable_stats()
     assert owned and null and views_null and made_owned
     assert (n, stride, data) == (6, 8, a.ctypes.data)
     assert a.tolist() == [0.0, 11.0, 12.0, 13.0, 4.0, 5.0]  # 10 adds each to a[1], a[2], a[3]
-    assert after.alloc - before.alloc == after.free - before.free > 0  # the kernel's own array, freed
-    assert after.mi_alloc - before.mi_alloc == after.mi_free - before.mi_free
+    assert counts.alloc == counts.free > 0  # the kernel's own array, freed
+    assert counts.mi_alloc == counts.mi_free
 
 
 def test_a_local_array_is_the_kernels_own_scratch_on_the_stack_and_np_empty_in_python():
@@ -250,7 +265,6 @@ def test_a_local_array_is_the_kernels_own_scratch_on_the_stack_and_np_empty_in_p
     inner kernel, and made with no heap allocation, in a loop that calls the kernel many times."""
     import numba
     import numpy as np
-    from numba.core.runtime import _nrt_python, rtsys
 
     plain = _jit.local_array((3, 4), np.int64)
     assert plain.shape == (3, 4) and plain.dtype == np.int64 and plain.flags.c_contiguous
@@ -285,38 +299,23 @@ def test_a_local_array_is_the_kernels_own_scratch_on_the_stack_and_np_empty_in_p
                                      (24, 8), (7, 3), 262)
     calls = 100_000  # 230 bytes of stack a call: 23 MB if a loop kept them (the stack is 8 MB)
     want = 21 * 100 * (calls * (calls - 1) // 2) + calls * sum(10 * i + j for i in range(7) for j in range(3))
-    was_on = _nrt_python.memsys_stats_enabled()
-    _nrt_python.memsys_enable_stats()
-    try:
-        before = rtsys.get_allocation_stats()
+    with allocations() as counts:
         assert many(calls) == want  # each call its own three arrays: no heap, and the stack given back
-        after = rtsys.get_allocation_stats()
-    finally:
-        if not was_on:
-            _nrt_python.memsys_disable_stats()
-    assert after.alloc == before.alloc and after.mi_alloc == before.mi_alloc
+    assert counts.alloc == 0 and counts.mi_alloc == 0
 
 
 def test_the_cycle_allocates_no_arrays():
     """A learning team's cycles (the compiled run) make their scratch with local_array: a run of
     episodes allocates a handful of arrays a call of play_run, not 15 to 20 a cycle."""
     import numpy as np
-    from numba.core.runtime import _nrt_python, rtsys
 
     from keepaway_lite.lab.bench import learning_speed
 
     learning_speed("4v3", "numba", 500)
-    was_on = _nrt_python.memsys_stats_enabled()
-    _nrt_python.memsys_enable_stats()
-    try:
-        before = rtsys.get_allocation_stats()
+    with allocations() as counts:
         r = learning_speed("4v3", "numba", 5000)
-        after = rtsys.get_allocation_stats()
-    finally:
-        if not was_on:
-            _nrt_python.memsys_disable_stats()
     assert r["compiled_team"]
-    assert (after.alloc - before.alloc) / r["cycles"] < 0.5, np.round((after.alloc - before.alloc) / r["cycles"], 2)
+    assert counts.alloc / r["cycles"] < 0.5, np.round(counts.alloc / r["cycles"], 2)
 
 
 def test_a_compile_removes_the_caches_of_other_versions_of_its_module_unused_for_a_month(tmp_path, monkeypatch):
